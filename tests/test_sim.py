@@ -616,3 +616,33 @@ def test_check_robot_refuses_what_is_not_a_robot() -> None:
     with pytest.raises(ValueError, match="n_steps must be an int >= 2"):
         check_robot(object(), n_steps=1)
     assert issubclass(RobotCheckError, EdgecutError) and issubclass(RobotCheckError, AssertionError)
+
+
+def test_peel_deflects_an_advancing_edge_toward_the_pulp() -> None:
+    fruit = NOMINAL
+    _, e, n, c = blade_at(fruit, THETA)
+    p = peel_point(fruit)
+    v = 0.01 * c
+    t = SCENARIO.tissue
+    kw = dict(reference_speed=t.reference_speed, n_samples=t.edge_samples, blade_length=0.08)
+    plain = TissueModel(fruit, **kw).step(p, v, e, n, c, 1e-3)
+    bent = TissueModel(fruit, deflection=4.0, **kw).step(p, v, e, n, c, 1e-3)
+    extra = bent.force - plain.force
+    inward = (fruit.center - p) / np.linalg.norm(fruit.center - p)
+    assert plain.peel_fraction == 1.0
+    # Along the side normal only, toward the centre, kappa * G_peel * L * tanh(v / v0).
+    np.testing.assert_allclose(np.cross(extra, n), 0.0, atol=1e-12)
+    assert extra @ inward > 0.0
+    length = edge_weight(fruit, p, TissueModel(fruit, **kw))
+    expected = 4.0 * fruit.peel.toughness * length * math.tanh(0.01 / t.reference_speed)
+    np.testing.assert_allclose(abs(extra @ n), expected * abs(n @ inward), rtol=1e-9)
+    # Nothing in the pulp, nothing while the edge does not advance.
+    q = pulp_point(fruit)
+    np.testing.assert_array_equal(
+        TissueModel(fruit, deflection=4.0, **kw).step(q, v, e, n, c, 1e-3).force,
+        TissueModel(fruit, **kw).step(q, v, e, n, c, 1e-3).force,
+    )
+    np.testing.assert_array_equal(
+        TissueModel(fruit, deflection=4.0, **kw).step(p, -v, e, n, c, 1e-3).force,
+        TissueModel(fruit, **kw).step(p, -v, e, n, c, 1e-3).force,
+    )

@@ -180,6 +180,9 @@ class TissueConfig(_Model):
     """Decay length (m) of the pulp's extra toughness into the pulp (``λ``)."""
     side_probe: float = Field(0.001, gt=0.0, le=0.01)
     """Distance (m) beside the blade's flat at which the medium it compresses is probed."""
+    deflection: float = Field(0.0, ge=0.0, le=50.0)
+    """Wedge-opening force of the peel on an edge cutting into it, toward the pulp,
+    relative to the peel's fracture force on that edge (``κ``)."""
 
     @model_validator(mode="after")
     def _check(self) -> TissueConfig:

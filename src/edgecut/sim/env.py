@@ -275,6 +275,7 @@ class CuttingEnv:
             side_probe=cfg.tissue.side_probe,
             gradient=cfg.tissue.boundary_gradient,
             gradient_length=cfg.tissue.gradient_length,
+            deflection=cfg.tissue.deflection,
         )
         self.outcome = None
         self.clipped_targets = 0

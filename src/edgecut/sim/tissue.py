@@ -106,6 +106,7 @@ class TissueModel:
         side_probe: float = 0.001,
         gradient: float = 0.0,
         gradient_length: float = 0.002,
+        deflection: float = 0.0,
     ) -> None:
         self.fruit = fruit
         self.v0 = float(reference_speed)
@@ -114,6 +115,7 @@ class TissueModel:
         self.side_probe = float(side_probe)
         self.gradient = float(gradient)
         self.gradient_length = float(gradient_length)
+        self.deflection = float(deflection)
         self._G_pulp = float(fruit.pulp.toughness)
         self._spread = np.linspace(-0.5, 0.5, self.n_samples) if self.n_samples > 1 else np.zeros(1)
         props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
@@ -219,15 +221,30 @@ class TissueModel:
             kd = 0.0
         self._force = kd
         self._lateral = kd / k if k > 0.0 else 0.0
+        f_def = 0.0
+        if n_peel and v_c > 0.0 and self.deflection > 0.0:
+            # Wedge opening: an edge in the albedo with pulp on its other side is pushed
+            # toward the pulp (the softer medium), along the side normal.
+            rel = edge_mid - fruit.center
+            r = math.sqrt(float(rel @ rel))
+            inward = -float(rel[0] * nx + rel[1] * ny + rel[2] * nz) / max(r, 1e-9)
+            f_def = (
+                self.deflection
+                * self._table[PEEL, 0]
+                * w
+                * n_peel
+                * math.tanh(v_c / self.v0)
+                * inward
+            )
         delta = self._lateral
         # Friction on the flats against the in-plane velocity v_t = v - v_n n.
         tx, ty, tz = vx - v_n * nx, vy - v_n * ny, vz - v_n * nz
         fr = (muq + mu_side * abs(kd)) / math.sqrt(tx * tx + ty * ty + tz * tz + self.v0 * self.v0)
         force = np.array(
             (
-                -f_cut * cx - fr * tx - b * vx - kd * nx,
-                -f_cut * cy - fr * ty - b * vy - kd * ny,
-                -f_cut * cz - fr * tz - b * vz - kd * nz,
+                -f_cut * cx - fr * tx - b * vx + (f_def - kd) * nx,
+                -f_cut * cy - fr * ty - b * vy + (f_def - kd) * ny,
+                -f_cut * cz - fr * tz - b * vz + (f_def - kd) * nz,
             )
         )
         return TissueSample(
