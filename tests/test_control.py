@@ -193,3 +193,76 @@ def test_clamps_hold_for_any_input(
         target = NOMINAL[:3] + offset
         assert np.all(target >= box[0] - 1e-12) and np.all(target <= box[1] + 1e-12)
         assert math.isfinite(belief)
+
+
+def servo(p: float, setpoint: float = 0.5, rate: float = 0.005) -> UncertaintyFeedback:
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0], gain=0.01, switch=0.5)
+    return UncertaintyFeedback(
+        FixedBelief(p),  # type: ignore[arg-type]
+        sched,
+        law="integral",
+        rate=rate,
+        setpoint=setpoint,
+    )
+
+
+def test_integral_law_holds_still_at_the_setpoint() -> None:
+    ctl = servo(0.3, setpoint=0.3)
+    for k in range(50):
+        offset, _ = ctl.correct(0, 0.1, state(k, t=0.01 * k), NOMINAL)
+    np.testing.assert_allclose(offset, 0.0, atol=1e-15)
+
+
+def test_integral_law_moves_at_its_rate_and_stops_at_the_gain() -> None:
+    ctl = servo(1.0, rate=0.005)
+    offsets = [ctl.correct(0, 0.1, state(k, t=0.01 * k), NOMINAL)[0] for k in range(11)]
+    # 10 ticks of 10 ms at 2 r (p - 0.5) = 5 mm/s: 0.5 mm toward the centre (+y).
+    np.testing.assert_allclose(offsets[-1], [0.0, 0.0005, 0.0], atol=1e-12)
+    for k in range(11, 800):
+        offset, _ = ctl.correct(0, 0.1, state(k, t=0.01 * k), NOMINAL)
+    np.testing.assert_allclose(offset, [0.0, 0.01, 0.0], atol=1e-12)
+
+
+def test_integral_law_moves_toward_the_peel_below_the_setpoint() -> None:
+    ctl = servo(0.1, setpoint=0.3)
+    for k in range(11):
+        offset, _ = ctl.correct(0, 0.1, state(k, t=0.01 * k), NOMINAL)
+    np.testing.assert_allclose(offset, [0.0, -2 * 0.005 * 0.2 * 0.1, 0.0], atol=1e-12)
+
+
+@given(
+    ps=st.lists(
+        st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.floats(0.0, 1.0)),
+        min_size=1,
+        max_size=40,
+    ),
+    dts=st.lists(st.floats(-1.0, 10.0), min_size=40, max_size=40),
+)
+@settings(max_examples=60)
+def test_integral_law_stays_finite_and_within_the_gain(ps: list[float], dts: list[float]) -> None:
+    belief = FixedBelief()
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0], gain=0.01, switch=0.5)
+    ctl = UncertaintyFeedback(belief, sched, law="integral", rate=0.05, max_bad_ticks=100)  # type: ignore[arg-type]
+    t = 0.0
+    for k, p in enumerate(ps):
+        belief.p = p
+        t += dts[k]
+        offset, _ = ctl.correct(0, 0.7, state(k + 1, t=t), NOMINAL)
+        assert np.all(np.isfinite(offset))
+        assert np.linalg.norm(offset) <= 0.01 + 1e-12
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"law": "pid"}, "law"),
+        ({"law": "integral"}, "rate"),
+        ({"law": "integral", "rate": -1.0}, "rate"),
+        ({"setpoint": 1.0}, "setpoint"),
+        ({"setpoint": math.nan}, "setpoint"),
+    ],
+)
+def test_bad_law_settings_are_refused_by_name(kwargs: dict, needle: str) -> None:
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0])
+    with pytest.raises(InvalidValueError, match=needle):
+        UncertaintyFeedback(FixedBelief(), sched, **kwargs)  # type: ignore[arg-type]

@@ -13,6 +13,23 @@ of peel would translate the movement 10 mm away from the nominal trajectory") an
 :math:`p = 0.5`, where the classifier is least sure and the blade is on the boundary,
 leaves the nominal path untouched.
 
+The paper's law is *proportional*: the offset follows the belief of the last snapshot.
+:class:`UncertaintyFeedback` also has an *integral* law (``law="integral"``), a boundary
+servo: the offset's coordinate :math:`s` along :math:`d(t)` moves at a speed proportional
+to the belief's distance from 0.5,
+
+.. math::  \dot s = 2\,r\,(p - p^*), \qquad |s| \le g, \qquad \Delta_t = s\,d(t)
+
+with ``rate`` :math:`r` (m/s) and ``setpoint`` :math:`p^*`: the knife drifts away from
+the peel while the belief is above the set point and back toward it while below,
+settling where :math:`p = p^*`. The paper's premise is :math:`p^* = 0.5`; a classifier
+trained on outcome labels is not calibrated to the boundary, and the belief a blade on a
+good path reads is the median belief of the successful training trials
+(:attr:`edgecut.medium.MediumClassifier.pulp_belief_`). A sampled
+proportional law with a delay of one sample oscillates with period two once the loop
+gain :math:`2 g\,\partial p/\partial s` exceeds one; the integral law's gain per tick is
+:math:`2 r\,\Delta t\,\partial p / \partial s`, small at 100 Hz.
+
 Safety is always on and every intervention is recorded in :attr:`UncertaintyFeedback.events`:
 
 * :math:`|\Delta_t|` never exceeds the schedule's gain;
@@ -243,6 +260,10 @@ class UncertaintyFeedback:
             through the arm's Jacobian (:func:`jacobian_force_estimate`).
         n_joints: Number of joints the classifier was trained on.
         name: Name recorded in trial records.
+        law: ``"proportional"`` (the paper's) or ``"integral"`` (the boundary servo of the
+            module docstring).
+        rate: ``r`` (m/s), the integral law's speed at ``p = 1``; required by it.
+        setpoint: ``p*``, the belief the integral law steers to (default 0.5), in (0, 1).
 
     Raises:
         InvalidValueError: If the classifier has no ``proba_one``, a limit is out of range,
@@ -261,7 +282,19 @@ class UncertaintyFeedback:
         force_estimate: Callable[[RobotState], np.ndarray] | None = None,
         n_joints: int = 7,
         name: str = "paper",
+        law: Literal["proportional", "integral"] = "proportional",
+        rate: float | None = None,
+        setpoint: float = 0.5,
     ) -> None:
+        self.setpoint = check_in_range(setpoint, "setpoint", 1e-6, 1.0 - 1e-6)
+        if law not in ("proportional", "integral"):
+            raise InvalidValueError(f"law must be 'proportional' or 'integral'; got {law!r}")
+        if law == "integral":
+            if rate is None:
+                raise InvalidValueError("law='integral' needs rate (m/s); got None")
+            rate = check_positive(rate, "rate")
+        self.law = law
+        self.rate = rate
         if not callable(getattr(classifier, "proba_one", None)):
             raise InvalidValueError(
                 "classifier must have a proba_one(effort, time_index) method; got "
@@ -312,6 +345,8 @@ class UncertaintyFeedback:
         """Start a new trial: zero correction, no events."""
         self._offset = np.zeros(3)
         self._belief = 0.5
+        self._s = 0.0
+        self._last_t: float | None = None
         self._last_stamp: int | None = None
         self._bad_run = 0
         self.bad_ticks = 0
@@ -392,7 +427,16 @@ class UncertaintyFeedback:
         if self.schedule.frame == "tool":
             rot = state.tool_pose.matrix
         d = self.schedule.direction(float(phase), rot)
-        offset = (2.0 * gain * (p - 0.5)) * d  # |offset| <= gain since p is in [0, 1]
+        if self.law == "proportional":
+            offset = (2.0 * gain * (p - 0.5)) * d  # |offset| <= gain since p is in [0, 1]
+        else:
+            t = float(state.t)
+            dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
+            self._last_t = t
+            assert self.rate is not None
+            s_new = self._s + 2.0 * self.rate * dt * (p - self.setpoint)
+            self._s = min(max(s_new, -gain), gain)
+            offset = self._s * d
         target = np.asarray(nominal[:3], dtype=np.float64) + offset
         boxed = np.clip(target, self._low, self._high)
         if np.any(boxed != target):
@@ -414,6 +458,9 @@ class UncertaintyFeedback:
             "workspace": [self._low.tolist(), self._high.tolist()],
             "max_bad_ticks": self.max_bad_ticks,
             "force_limit": self.force_limit,
+            "law": self.law,
+            "rate": self.rate,
+            "setpoint": self.setpoint,
         }
 
 

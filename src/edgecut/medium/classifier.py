@@ -141,6 +141,9 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
         time_range_: ``(t_min, t_max)`` time indices seen in training; others are refused.
         peel_col_: Column of ``"peel"`` in :meth:`predict_proba`.
         peel_prior_: Fraction of ``"peel"`` rows in training (the HMM filter's prior).
+        pulp_belief_: Median Pr(peel) the fitted model gives the training rows labelled
+            ``"pulp"`` (the successful trials): the belief of a blade on a good path, the
+            set point of the boundary servo (:mod:`edgecut.control`).
         training_sha256_: sha256 of the training ``X`` and ``y``.
         n_iter_: Iterations ``lbfgs`` used.
     """
@@ -268,6 +271,8 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
             ]
         )
         pipe.fit(F, ya)
+        peel_col = int(np.flatnonzero(pipe.classes_ == "peel")[0])
+        pulp_belief = float(np.median(pipe.predict_proba(F[ya == "pulp"])[:, peel_col]))
         h = hashlib.sha256()
         h.update(np.ascontiguousarray(Xa).tobytes())
         h.update(repr(Xa.shape).encode())
@@ -279,6 +284,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
             n_joints=j,
             time_range=(int(t.min()), int(t.max())),
             peel_prior=float(np.mean(ya == "peel")),
+            pulp_belief=pulp_belief,
             sha=h.hexdigest(),
             n_samples=n,
         )
@@ -308,6 +314,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
         time_range: tuple[int, int],
         peel_prior: float,
         sha: str,
+        pulp_belief: float | None = None,
         n_samples: int,
     ) -> None:
         lr: LogisticRegression = pipe.named_steps["logistic"]
@@ -322,6 +329,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
         self.time_range_ = time_range
         self.peel_col_ = int(np.flatnonzero(self.classes_ == "peel")[0])
         self.peel_prior_ = peel_prior
+        self.pulp_belief_ = pulp_belief
         self.training_sha256_ = sha
         self.n_training_samples_ = int(n_samples)
         self._fold_ = self._fold()
@@ -565,6 +573,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
             "intercept": self.intercept_.tolist(),
             "n_iter": self.n_iter_.tolist(),
             "peel_prior": self.peel_prior_,
+            "pulp_belief": self.pulp_belief_,
             "n_training_samples": self.n_training_samples_,
             "training_sha256": self.training_sha256_,
         }
@@ -681,6 +690,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
             n_joints=j,
             time_range=(t0, t1),
             peel_prior=float(data["peel_prior"]),
+            pulp_belief=None if data.get("pulp_belief") is None else float(data["pulp_belief"]),
             sha=str(data["training_sha256"]),
             n_samples=int(data["n_training_samples"]),
         )
