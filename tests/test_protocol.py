@@ -9,6 +9,7 @@ import pytest
 from typer.testing import CliRunner
 
 from edgecut.cli import app
+from edgecut.exceptions import InvalidValueError
 from edgecut.protocol import QUICK_SIZES, ProtocolSizes, outcome_summary, reproduce, stage_seed
 
 RUNNER = CliRunner()
@@ -144,3 +145,36 @@ def test_demo_fit_dmp_and_run_from_the_command_line(tmp_path: Path) -> None:
     result = RUNNER.invoke(app, ["run", "--seed", "1", "--dmp", str(dmp)])
     assert result.exit_code == 0, result.output
     assert result.output.startswith("seed 1: ")
+
+
+def test_every_named_controller_builds_and_unknown_names_list_the_known(
+    quick_run: Path,
+) -> None:
+    from edgecut.exceptions import UnknownNameError
+    from edgecut.medium import MediumClassifier
+    from edgecut.protocol import CONTROLLERS, make_controller
+
+    model = MediumClassifier.load(quick_run / "classifier.json")
+    assert model.pulp_belief_ is not None and 0.0 < model.pulp_belief_ < 1.0
+    for name, spec in CONTROLLERS.items():
+        ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0])
+        assert ctl.name == name and ctl.law == spec.law
+        if spec.law == "integral" and spec.setpoint == "pulp_belief":
+            assert ctl.setpoint == model.pulp_belief_
+    with pytest.raises(UnknownNameError, match="servo-side-normal"):
+        make_controller("servo2", model.to_dict(), [0.0, 1.0, 0.0])
+    old = model.to_dict()
+    old.pop("pulp_belief")
+    with pytest.raises(InvalidValueError, match="pulp_belief"):
+        make_controller("servo", old, [0.0, 1.0, 0.0])
+    assert make_controller("paper", old, [0.0, 1.0, 0.0]).law == "proportional"
+
+
+def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Path) -> None:
+    results = json.loads((quick_run / "results.json").read_text())
+    improved = results["improved"]
+    assert improved["controller"] == "servo"
+    assert improved["trials"] == results["closed_loop"]["trials"]
+    vs = improved["vs_paper"]
+    assert vs["b"] + vs["c"] <= improved["trials"]
+    assert "Closed-loop (servo)" in (quick_run / "tables.md").read_text()

@@ -94,15 +94,23 @@ def reproduce(
     ),
     resume: bool = typer.Option(False, "--resume", help="Reuse the trials already in --out."),
     render: bool = typer.Option(True, "--render/--no-render", help="Render a still and a GIF."),
+    controller: str = typer.Option(
+        "servo",
+        "--controller",
+        help="Controller run beside the paper's on the same fruits (Table II's third row); "
+        "'none' to skip. Names: paper, paper-continuous, paper-filtered, servo, servo-half, "
+        "servo-raw, servo-side-normal.",
+    ),
 ) -> None:
     """Run the paper's whole protocol in the simulator; write tables, figures and a report.
 
     Demonstrate and fit the DMP, the nominal DMP on 10 fruits, 111 open-loop trials, the
-    classifier's Table I (90 / 21 split, 10-fold grouped CV), 50 closed-loop trials, and
-    with --paired N open and closed loop on the same N fruits.
+    classifier's Table I (90 / 21 split, 10-fold grouped CV), 50 closed-loop trials with the
+    paper's controller and, on the same fruits, with --controller; with --paired N, open
+    loop and both controllers on the same N fruits.
 
     Example:
-        edgecut reproduce --out out --workers 2
+        edgecut reproduce --out out --workers 2 --paired 300
     """
     from rich.console import Console
 
@@ -118,6 +126,7 @@ def reproduce(
         scheduler=scheduler,
         sizes=QUICK_SIZES if quick else PAPER_SIZES,
         paired=paired,
+        improved=None if controller == "none" else controller,
         resume=resume,
         progress=True,
         render=render,
@@ -273,19 +282,27 @@ def run(
     seed: int = typer.Option(0, "--seed", help="Trial seed."),
     dmp: Path | None = typer.Option(None, "--dmp", help="DMP JSON (default: fit the demo)."),
     classifier: Path | None = typer.Option(
-        None, "--classifier", help="Model JSON: run closed loop with the paper's controller."
+        None, "--classifier", help="Model JSON: run closed loop with --controller."
     ),
-    mode: str = typer.Option("paper", "--mode", help="paper (24 segments) or continuous."),
+    controller: str = typer.Option(
+        "paper",
+        "--controller",
+        help="Controller with --classifier: paper, paper-continuous, paper-filtered, servo, "
+        "servo-half, servo-raw, servo-side-normal.",
+    ),
+    mode: str | None = typer.Option(
+        None, "--mode", help="paper (24 segments) or continuous; default: the controller's."
+    ),
     render: Path | None = typer.Option(None, "--render", help="Write a GIF (or PNG) of the trial."),
 ) -> None:
     """Run one trial, open loop or closed loop, and print its outcome.
 
     Example:
-        edgecut run --seed 3 --classifier classifier.json --render trial.gif
+        edgecut run --seed 3 --classifier classifier.json --controller servo --render trial.gif
     """
     from edgecut.dmp import CartesianDMP
     from edgecut.medium import MediumClassifier
-    from edgecut.protocol import paper_controller, scenario_radial
+    from edgecut.protocol import controller_spec, make_controller, scenario_radial
     from edgecut.sim import CuttingEnv
     from edgecut.trial import run_trial
 
@@ -294,10 +311,16 @@ def run(
     spec = _spec(config, dmp, None)
     nominal = CartesianDMP.from_dict(spec.dmp_dict)
     ctl = None
+    cspec = controller_spec(controller)
     if classifier is not None:
         model = MediumClassifier.load(classifier)
-        ctl = paper_controller(model.to_dict(), (-scenario_radial(scenario)).tolist())
-    rec = run_trial(env, nominal, ctl, seed=seed, mode=mode)  # type: ignore[arg-type]
+        ctl = make_controller(
+            controller,
+            model.to_dict(),
+            (-scenario_radial(scenario)).tolist(),
+            control_dt=scenario.physics.control_dt,
+        )
+    rec = run_trial(env, nominal, ctl, seed=seed, mode=mode or cspec.mode)  # type: ignore[arg-type]
     typer.echo(f"seed {seed}: {rec.outcome} at {rec.outcome_time:.2f} s: {rec.reason}")
     if render is not None:
         from edgecut.sim.render import render_still, render_trial

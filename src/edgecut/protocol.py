@@ -29,18 +29,24 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
 import edgecut
 from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import Scenario
-from edgecut.control import TwoPhaseSchedule, UncertaintyFeedback
-from edgecut.exceptions import InvalidValueError
+from edgecut.control import (
+    GainSchedule,
+    SideNormalSchedule,
+    TwoPhaseSchedule,
+    UncertaintyFeedback,
+)
+from edgecut.exceptions import InvalidValueError, UnknownNameError
 from edgecut.medium import MediumClassifier, SnapshotDataset, paper_protocol
+from edgecut.medium.filters import LogOddsFilter
 from edgecut.stats import mcnemar_exact, wilson_interval
-from edgecut.trial import TrialRecord
+from edgecut.trial import Mode, TrialRecord
 
 __all__ = [
     "ProtocolSizes",
@@ -48,6 +54,10 @@ __all__ = [
     "QUICK_SIZES",
     "ReproduceResult",
     "paper_controller",
+    "make_controller",
+    "controller_spec",
+    "CONTROLLERS",
+    "ControllerSpec",
     "stage_seed",
     "outcome_summary",
     "wilson_interval",
@@ -89,6 +99,147 @@ def stage_seed(seed: int, stage: str) -> int:
     )
 
 
+@dataclass(frozen=True)
+class ControllerSpec:
+    """A named controller: the correction law, its belief, its direction and its loop.
+
+    Attributes:
+        name: The name (``--controller``).
+        description: One line for ``--help`` and the report.
+        mode: Trial mode, ``"paper"`` (24 segments) or ``"continuous"`` (every tick).
+        law: ``"proportional"`` (the paper's) or ``"integral"`` (boundary servo).
+        rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
+        filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
+        direction: ``"paper"`` (toward the centre, then up) or ``"side_normal"``.
+        setpoint: The integral law's target belief: ``"half"`` (0.5, the paper's premise)
+            or ``"pulp_belief"`` (the classifier's median belief on successful training
+            trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`).
+    """
+
+    name: str
+    description: str
+    mode: Mode = "paper"
+    law: Literal["proportional", "integral"] = "proportional"
+    rate: float | None = None
+    filter_time_constant: float | None = None
+    direction: Literal["paper", "side_normal"] = "paper"
+    setpoint: Literal["half", "pulp_belief"] = "pulp_belief"
+
+
+CONTROLLERS: dict[str, ControllerSpec] = {
+    c.name: c
+    for c in (
+        ControllerSpec("paper", "the paper's: one correction per segment, proportional"),
+        ControllerSpec(
+            "paper-continuous", "the paper's law at every 10 ms tick", mode="continuous"
+        ),
+        ControllerSpec(
+            "paper-filtered",
+            "the paper's law at every tick on a log-odds filtered belief (0.2 s)",
+            mode="continuous",
+            filter_time_constant=0.2,
+        ),
+        ControllerSpec(
+            "servo-half",
+            "the servo steering to Pr(peel) = 0.5 (the paper's premise) instead",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+            filter_time_constant=0.2,
+            setpoint="half",
+        ),
+        ControllerSpec(
+            "servo-raw",
+            "integral boundary servo (5 mm/s) at every tick, raw belief",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+        ),
+        ControllerSpec(
+            "servo",
+            "integral boundary servo (5 mm/s) at every tick, filtered belief (0.2 s)",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+            filter_time_constant=0.2,
+        ),
+        ControllerSpec(
+            "servo-side-normal",
+            "the servo along the knife's side normal instead of the paper's two axes",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+            filter_time_constant=0.2,
+            direction="side_normal",
+        ),
+    )
+}
+"""The controllers :func:`make_controller` builds, by name."""
+
+
+def controller_spec(name: str) -> ControllerSpec:
+    """The :class:`ControllerSpec` called ``name``.
+
+    Raises:
+        UnknownNameError: With the list of the names there are.
+    """
+    try:
+        return CONTROLLERS[name]
+    except KeyError:
+        raise UnknownNameError("controller", name, CONTROLLERS) from None
+
+
+def make_controller(
+    name: str,
+    classifier: dict[str, Any],
+    toward_center: Sequence[float],
+    gain: float = 0.01,
+    switch: float = 0.5,
+    control_dt: float = 0.01,
+) -> UncertaintyFeedback:
+    """Build the controller called ``name`` (see :data:`CONTROLLERS`).
+
+    A module-level factory (picklable through :func:`functools.partial`) so every worker
+    of a campaign builds its own controller from the classifier's JSON.
+
+    Args:
+        name: A key of :data:`CONTROLLERS`.
+        classifier: :meth:`MediumClassifier.to_dict` of the trained classifier.
+        toward_center: Horizontal direction (3,) from the segment's rim to the fruit's axis.
+        gain: Gain ``g`` (m).
+        switch: Path phase of the switch from the first to the second direction.
+        control_dt: Control period (s), the filter's step in continuous mode.
+    """
+    spec = controller_spec(name)
+    model = MediumClassifier.from_dict(classifier)
+    schedule: GainSchedule
+    if spec.direction == "side_normal":
+        schedule = SideNormalSchedule(gain=gain)
+    else:
+        schedule = TwoPhaseSchedule.paper(toward_center, gain=gain, switch=switch)
+    belief_filter = None
+    if spec.filter_time_constant is not None:
+        step = control_dt if spec.mode == "continuous" else 1.0
+        belief_filter = LogOddsFilter(spec.filter_time_constant / step)
+    setpoint = 0.5
+    if spec.law == "integral" and spec.setpoint == "pulp_belief":
+        if model.pulp_belief_ is None:
+            raise InvalidValueError(
+                f"controller {name!r} steers to the classifier's pulp_belief, which this "
+                "model file does not hold (written by an older edgecut); retrain it"
+            )
+        setpoint = float(model.pulp_belief_)
+    return UncertaintyFeedback(
+        model,
+        schedule,
+        belief_filter=belief_filter,
+        name=spec.name,
+        law=spec.law,
+        rate=spec.rate,
+        setpoint=setpoint,
+    )
+
+
 def paper_controller(
     classifier: dict[str, Any],
     toward_center: Sequence[float],
@@ -97,18 +248,9 @@ def paper_controller(
 ) -> UncertaintyFeedback:
     """The paper's controller: toward the fruit's centre, then upward, gain 0.01 m.
 
-    A module-level factory (picklable through :func:`functools.partial`) so every worker
-    of a campaign builds its own controller from the classifier's JSON.
-
-    Args:
-        classifier: :meth:`MediumClassifier.to_dict` of the trained classifier.
-        toward_center: Horizontal direction (3,) from the segment's rim to the fruit's axis.
-        gain: Gain ``g`` (m).
-        switch: Path phase of the switch from the first to the second direction.
+    ``make_controller("paper", ...)``; see :func:`make_controller` for the arguments.
     """
-    model = MediumClassifier.from_dict(classifier)
-    schedule = TwoPhaseSchedule.paper(toward_center, gain=gain, switch=switch)
-    return UncertaintyFeedback(model, schedule, name="paper")
+    return make_controller("paper", classifier, toward_center, gain=gain, switch=switch)
 
 
 def outcome_summary(records: Sequence[TrialRecord]) -> dict[str, Any]:
@@ -176,6 +318,7 @@ def reproduce(
     scheduler: Any = None,
     sizes: ProtocolSizes = PAPER_SIZES,
     paired: int = 0,
+    improved: str | None = "servo",
     resume: bool = False,
     progress: bool = True,
     report: bool = True,
@@ -193,6 +336,9 @@ def reproduce(
         scheduler: A Dask scheduler address or client (overrides ``workers``).
         sizes: Trial counts (:data:`PAPER_SIZES`, or :data:`QUICK_SIZES` for a first look).
         paired: Fruits on which open and closed loop both run (0: none).
+        improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
+            fresh fruits (a third row of Table II, compared by McNemar's exact test);
+            ``None`` runs the paper's only.
         resume: Reuse trials already in the stores (same configuration only).
         progress: Show progress bars.
         report: Write tables, figures and ``report.html``.
@@ -206,6 +352,7 @@ def reproduce(
     seed = scenario.seed if seed is None else int(seed)
     if paired < 0:
         raise InvalidValueError(f"paired must be >= 0; got {paired}")
+    improved_spec = None if improved is None else controller_spec(improved)
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda _msg: None)
@@ -266,6 +413,26 @@ def reproduce(
     )
     records["closed_loop"] = campaign("closed_loop", cl_spec, sizes.closed_loop)
     say(_line("closed loop (paper's controller)", records["closed_loop"]))
+    improved_factory = None
+    if improved_spec is not None:
+        # The same fresh fruits as the paper's controller (same stage seed): paired.
+        improved_factory = functools.partial(
+            make_controller,
+            improved_spec.name,
+            classifier.to_dict(),
+            toward_center,
+            control_dt=scenario.physics.control_dt,
+        )
+        im_spec = TrialSpec(
+            scenario,
+            base.dmp_dict,
+            improved_factory,
+            mode=improved_spec.mode,
+            seed=stage_seed(seed, "closed_loop"),
+            controller_name=improved_spec.name,
+        )
+        records["improved"] = campaign("improved", im_spec, sizes.closed_loop)
+        say(_line(f"closed loop ({improved_spec.name})", records["improved"]))
 
     results: dict[str, Any] = {
         "edgecut_version": edgecut.__version__,
@@ -291,6 +458,13 @@ def reproduce(
             "n_test": int(len(table1.test_ids)),
         },
     }
+    if improved_spec is not None:
+        results["improved"] = {
+            "controller": improved_spec.name,
+            "description": improved_spec.description,
+            **outcome_summary(records["improved"]),
+            "vs_paper": _mcnemar_pairs(records["closed_loop"], records["improved"]),
+        }
 
     # 6. Paired comparison on the same fruits.
     if paired:
@@ -301,22 +475,35 @@ def reproduce(
         )
         records["paired_open"] = campaign("paired_open", open_spec, paired)
         records["paired_paper"] = campaign("paired_paper", closed_spec, paired)
-        a = [r.success for r in records["paired_open"]]
-        b = [r.success for r in records["paired_paper"]]
-        gained = sum(1 for x, y in zip(a, b, strict=True) if y and not x)
-        lost = sum(1 for x, y in zip(a, b, strict=True) if x and not y)
-        results["paired"] = {
-            "n": paired,
-            "rows": {
-                "open_loop": outcome_summary(records["paired_open"]),
-                "paper": outcome_summary(records["paired_paper"]),
-            },
-            "mcnemar": {
-                "paper_vs_open_loop": {"b": gained, "c": lost, "p": mcnemar_exact(gained, lost)}
-            },
+        rows = {
+            "open_loop": outcome_summary(records["paired_open"]),
+            "paper": outcome_summary(records["paired_paper"]),
+        }
+        tests = {
+            "paper_vs_open_loop": _mcnemar_pairs(records["paired_open"], records["paired_paper"])
         }
         say(_line("paired open loop", records["paired_open"]))
         say(_line("paired closed loop", records["paired_paper"]))
+        if improved_spec is not None:
+            name = improved_spec.name
+            im_paired = TrialSpec(
+                scenario,
+                base.dmp_dict,
+                improved_factory,
+                mode=improved_spec.mode,
+                seed=p_seed,
+                controller_name=name,
+            )
+            records[f"paired_{name}"] = campaign(f"paired_{name}", im_paired, paired)
+            rows[name] = outcome_summary(records[f"paired_{name}"])
+            tests[f"{name}_vs_open_loop"] = _mcnemar_pairs(
+                records["paired_open"], records[f"paired_{name}"]
+            )
+            tests[f"{name}_vs_paper"] = _mcnemar_pairs(
+                records["paired_paper"], records[f"paired_{name}"]
+            )
+            say(_line(f"paired closed loop ({name})", records[f"paired_{name}"]))
+        results["paired"] = {"n": paired, "rows": rows, "mcnemar": tests}
 
     results["stages_s"] = stages_s
     results["wall_s"] = time.perf_counter() - t_start
@@ -345,6 +532,18 @@ def scenario_radial(scenario: Scenario) -> np.ndarray:
     """Unit horizontal vector from the fruit's axis toward the scooped segment's rim."""
     az = scenario.fruit.azimuth
     return np.array([math.cos(az), math.sin(az), 0.0])
+
+
+def _mcnemar_pairs(first: Sequence[TrialRecord], second: Sequence[TrialRecord]) -> dict[str, Any]:
+    """McNemar's exact test on trials paired by position (same seeds).
+
+    ``b``: the first failed and the second succeeded; ``c``: the reverse.
+    """
+    a = [r.success for r in first]
+    b = [r.success for r in second]
+    gained = sum(1 for x, y in zip(a, b, strict=True) if y and not x)
+    lost = sum(1 for x, y in zip(a, b, strict=True) if x and not y)
+    return {"b": gained, "c": lost, "p": mcnemar_exact(gained, lost)}
 
 
 def _line(name: str, records: Sequence[TrialRecord]) -> str:

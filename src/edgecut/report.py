@@ -539,21 +539,41 @@ def _table_two(
     )
     open_loop = _stage(results, records, "open_loop")
     closed = _stage(results, records, "closed_loop")
-    rates = [open_loop, closed, _paper_rate("open_loop"), _paper_rate("closed_loop")]
+    improved = results.get("improved")
+    im_rate = _stage(results, records, "improved") if isinstance(improved, Mapping) else None
+    rates = [open_loop, closed]
+    columns = ["Open-loop", "Closed-loop"]
+    notes = [
+        "Open-loop: the dataset's trials of the nominal DMP; closed-loop: the "
+        "nominal DMP corrected by the classifier's Pr(peel) (gain 0.01 m). Paper: "
+        "111 open-loop and 50 closed-loop trials on real grapefruit (different "
+        "fruits, so the comparison is unpaired); its open-loop failure modes are "
+        "not reported ('—'), and all 14 closed-loop failures entered the peel at "
+        "the start of the cut."
+    ]
+    if isinstance(improved, Mapping):
+        name = str(improved.get("controller", "improved"))
+        rates.append(im_rate)
+        columns.append(f"Closed-loop ({name})")
+        vs = _mcnemar_of(improved.get("vs_paper"))
+        notes.append(
+            f"{name}: {improved.get('description', '')}, on the same fresh fruits as the "
+            "paper's controller"
+            + (
+                f" (discordant pairs {vs[0]} / {vs[1]}, McNemar exact p {_p_text(vs[2])})."
+                if vs is not None
+                else "."
+            )
+        )
+    rates += [_paper_rate("open_loop"), _paper_rate("closed_loop")]
+    columns += ["Open-loop (paper)", "Closed-loop (paper)"]
     out.append(
         _Table(
             "Table II. Method comparison",
             "Control scheme",
-            ("Open-loop", "Closed-loop", "Open-loop (paper)", "Closed-loop (paper)"),
+            tuple(columns),
             tuple(_rate_rows(rates, _modes(rates))),
-            notes=(
-                "Open-loop: the dataset's trials of the nominal DMP; closed-loop: the "
-                "nominal DMP corrected by the classifier's Pr(peel) (gain 0.01 m). Paper: "
-                "111 open-loop and 50 closed-loop trials on real grapefruit (different "
-                "fruits, so the comparison is unpaired); its open-loop failure modes are "
-                "not reported ('—'), and all 14 closed-loop failures entered the peel at "
-                "the start of the cut.",
-            ),
+            notes=tuple(notes),
         )
     )
     paired = results.get("paired")
