@@ -155,3 +155,44 @@ def test_config_hash_changes_with_any_value() -> None:
     assert scenario_from_dict(changed("fruit.radius", radius)).config_hash() != h
     noise = BASE["sensor"]["noise_std"] + 0.01
     assert scenario_from_dict(changed("sensor.noise_std", noise)).config_hash() != h
+
+
+def test_a_scenario_extends_another_changing_only_what_it_lists(tmp_path: Path) -> None:
+    from edgecut.config import load_scenario
+
+    (tmp_path / "variant.toml").write_text(
+        'extends = "paper.toml"\nname = "variant"\n[sensor]\nnoise_std = 0.2\n'
+    )
+    paper = load_scenario()
+    variant = load_scenario(tmp_path / "variant.toml")
+    assert variant.name == "variant"
+    assert variant.sensor.noise_std == 0.2
+    assert variant.sensor.offset_std == paper.sensor.offset_std
+    assert variant.tissue == paper.tissue
+    (tmp_path / "child.toml").write_text('extends = "variant.toml"\n[sensor]\nquantum = 0.0\n')
+    child = load_scenario(tmp_path / "child.toml")
+    assert (child.sensor.noise_std, child.sensor.quantum) == (0.2, 0.0)
+
+
+def test_a_missing_or_looping_extends_is_one_clear_error(tmp_path: Path) -> None:
+    from edgecut.config import load_scenario
+    from edgecut.exceptions import ConfigError
+
+    (tmp_path / "orphan.toml").write_text('extends = "nowhere.toml"\n')
+    with pytest.raises(ConfigError, match="nowhere.toml.*does not exist.*orphan.toml"):
+        load_scenario(tmp_path / "orphan.toml")
+    (tmp_path / "a.toml").write_text('extends = "b.toml"\n')
+    (tmp_path / "b.toml").write_text('extends = "a.toml"\n')
+    with pytest.raises(ConfigError, match="loops"):
+        load_scenario(tmp_path / "a.toml")
+
+
+@pytest.mark.parametrize(
+    "name", ["harder_placement", "harder_thin_peel", "harder_stiff_pulp", "harder_noisy"]
+)
+def test_the_shipped_harder_scenarios_load_and_differ_from_the_paper(name: str) -> None:
+    from edgecut.config import config_dir, load_scenario
+
+    s = load_scenario(config_dir() / f"{name}.toml")
+    assert s.name == name
+    assert s.config_hash() != load_scenario().config_hash()

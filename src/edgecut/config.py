@@ -348,6 +348,10 @@ def _format_validation_error(exc: ValidationError, source: str) -> str:
 def load_scenario(path: str | Path | None = None, **overrides: Any) -> Scenario:
     """Load and validate a scenario TOML file.
 
+    A file may start from another: ``extends = "paper.toml"`` (a path relative to the file,
+    or the name of a shipped scenario) loads that one first and merges this file's tables
+    into it key by key, so a variant lists only what it changes.
+
     Args:
         path: The TOML file; ``None`` loads the packaged paper scenario.
         **overrides: Top-level fields to replace after loading (for example ``seed=3``).
@@ -356,17 +360,47 @@ def load_scenario(path: str | Path | None = None, **overrides: Any) -> Scenario:
         The validated :class:`Scenario`.
 
     Raises:
-        ConfigError: If the file is missing, not TOML, has an unknown key or a bad value.
+        ConfigError: If the file is missing, not TOML, has an unknown key or a bad value, or
+            its ``extends`` chain is missing or loops.
     """
     p = default_config_path() if path is None else Path(path)
+    data = _read_toml(p, chain=())
+    data.update(overrides)
+    return scenario_from_dict(data, source=repr(str(p)))
+
+
+def _read_toml(p: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
+    """The parsed file with its ``extends`` chain merged in."""
     try:
         data = tomllib.loads(p.read_text(encoding="utf-8"))
     except FileNotFoundError:
-        raise ConfigError(f"scenario file {str(p)!r} does not exist") from None
+        where = f" (extended by {str(chain[-1])!r})" if chain else ""
+        raise ConfigError(f"scenario file {str(p)!r} does not exist{where}") from None
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
-    data.update(overrides)
-    return scenario_from_dict(data, source=repr(str(p)))
+    parent = data.pop("extends", None)
+    if parent is None:
+        return data
+    if not isinstance(parent, str):
+        raise ConfigError(f"scenario file {str(p)!r}: extends must be a file name; got {parent!r}")
+    base_path = p.parent / parent
+    if not base_path.exists() and (config_dir() / parent).exists():
+        base_path = config_dir() / parent
+    resolved = base_path.resolve()
+    if resolved in chain or resolved == p.resolve():
+        raise ConfigError(f"scenario file {str(p)!r}: extends {parent!r} loops back to itself")
+    base = _read_toml(base_path, chain=(*chain, p.resolve()))
+    return _merge(base, data)
+
+
+def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in top.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _merge(out[key], value)
+        else:
+            out[key] = value
+    return out
 
 
 def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scenario:

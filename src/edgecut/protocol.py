@@ -62,6 +62,7 @@ __all__ = [
     "outcome_summary",
     "wilson_interval",
     "mcnemar_exact",
+    "mcnemar_paired",
     "reproduce",
 ]
 
@@ -463,7 +464,7 @@ def reproduce(
             "controller": improved_spec.name,
             "description": improved_spec.description,
             **outcome_summary(records["improved"]),
-            "vs_paper": _mcnemar_pairs(records["closed_loop"], records["improved"]),
+            "vs_paper": mcnemar_paired(records["closed_loop"], records["improved"]),
         }
 
     # 6. Paired comparison on the same fruits.
@@ -480,7 +481,7 @@ def reproduce(
             "paper": outcome_summary(records["paired_paper"]),
         }
         tests = {
-            "paper_vs_open_loop": _mcnemar_pairs(records["paired_open"], records["paired_paper"])
+            "paper_vs_open_loop": mcnemar_paired(records["paired_open"], records["paired_paper"])
         }
         say(_line("paired open loop", records["paired_open"]))
         say(_line("paired closed loop", records["paired_paper"]))
@@ -496,10 +497,10 @@ def reproduce(
             )
             records[f"paired_{name}"] = campaign(f"paired_{name}", im_paired, paired)
             rows[name] = outcome_summary(records[f"paired_{name}"])
-            tests[f"{name}_vs_open_loop"] = _mcnemar_pairs(
+            tests[f"{name}_vs_open_loop"] = mcnemar_paired(
                 records["paired_open"], records[f"paired_{name}"]
             )
-            tests[f"{name}_vs_paper"] = _mcnemar_pairs(
+            tests[f"{name}_vs_paper"] = mcnemar_paired(
                 records["paired_paper"], records[f"paired_{name}"]
             )
             say(_line(f"paired closed loop ({name})", records[f"paired_{name}"]))
@@ -534,7 +535,7 @@ def scenario_radial(scenario: Scenario) -> np.ndarray:
     return np.array([math.cos(az), math.sin(az), 0.0])
 
 
-def _mcnemar_pairs(first: Sequence[TrialRecord], second: Sequence[TrialRecord]) -> dict[str, Any]:
+def mcnemar_paired(first: Sequence[TrialRecord], second: Sequence[TrialRecord]) -> dict[str, Any]:
     """McNemar's exact test on trials paired by position (same seeds).
 
     ``b``: the first failed and the second succeeded; ``c``: the reverse.
