@@ -8,6 +8,9 @@ frame task, a posture task and the same limits, daqp), in the same run. The clas
 a real ``MediumClassifier`` fitted to synthetic efforts (its cost does not depend on the
 data).
 
+The same full tick with the improved controller's ingredients on (``servo``: the
+integral law with its set point, the log-odds belief filter) is timed beside it.
+
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).
 
@@ -24,7 +27,7 @@ import numpy as np
 from _peers import mink_ik_step
 
 from edgecut.control import TwoPhaseSchedule, UncertaintyFeedback
-from edgecut.medium import MediumClassifier
+from edgecut.medium import LogOddsFilter, MediumClassifier
 from edgecut.robot import Pose, RobotState, pr2_right_arm
 
 
@@ -51,6 +54,14 @@ def main() -> None:
     efforts = rng.normal(0.0, 1.0, (n, 7)) + (y == "peel")[:, None] * 0.8
     clf = MediumClassifier().fit(np.column_stack([efforts, t_index]), y)
     ctl = UncertaintyFeedback(clf, TwoPhaseSchedule.paper([0.0, 1.0, 0.0], gain=0.01))
+    servo = UncertaintyFeedback(
+        clf,
+        TwoPhaseSchedule.paper([0.0, 1.0, 0.0], gain=0.01),
+        belief_filter=LogOddsFilter(20.0),
+        law="integral",
+        rate=0.005,
+        setpoint=0.3,
+    )
 
     total = args.ticks + args.warmup
     radius = 0.03
@@ -66,11 +77,17 @@ def main() -> None:
         for i in range(total)
     ]
 
-    def tick(i: int, q: np.ndarray) -> np.ndarray:
-        offset, _ = ctl.correct(i * 24 // total, i / total, states[i], nominal[i])
+    def tick_with(c: UncertaintyFeedback, i: int, q: np.ndarray) -> np.ndarray:
+        offset, _ = c.correct(i * 24 // total, i / total, states[i], nominal[i])
         commanded = nominal[i].copy()
         commanded[:3] += offset
         return arm.ik_step(q, Pose.from_array(commanded), dt=dt, posture_gain=0.0)
+
+    def tick(i: int, q: np.ndarray) -> np.ndarray:
+        return tick_with(ctl, i, q)
+
+    def servo_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return tick_with(servo, i, q)
 
     mink_step = mink_ik_step(arm, q0, dt)
 
@@ -84,10 +101,12 @@ def main() -> None:
     results = {}
     for name, fn in (
         ("edgecut full tick (belief+law+IK)", tick),
+        ("edgecut servo tick (+filter, integral)", servo_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
         ctl.reset()
+        servo.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -104,8 +123,10 @@ def main() -> None:
         f"ratio mink IK step / edgecut full tick: median {np.median(peer) / np.median(full):.1f}x, "
         f"p99 {np.percentile(peer, 99) / np.percentile(full, 99):.1f}x"
     )
-    ok = np.median(full) < 50e-6 and np.percentile(full, 99) < 200e-6
-    print(f"goal (median < 50 µs, p99 < 200 µs): {'met' if ok else 'not met'}")
+    for name in ("edgecut full tick (belief+law+IK)", "edgecut servo tick (+filter, integral)"):
+        t = results[name]
+        ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6
+        print(f"goal for {name} (median < 50 µs, p99 < 200 µs): {'met' if ok else 'not met'}")
 
 
 if __name__ == "__main__":

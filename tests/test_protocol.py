@@ -178,3 +178,9 @@ def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Pat
     vs = improved["vs_paper"]
     assert vs["b"] + vs["c"] <= improved["trials"]
     assert "Closed-loop (servo)" in (quick_run / "tables.md").read_text()
+
+
+def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
+    page = (quick_run / "report.html").read_text()
+    assert "Beyond the paper" in page
+    assert "The controller &#x27;servo&#x27;" in page or "The controller 'servo'" in page

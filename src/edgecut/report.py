@@ -1548,6 +1548,29 @@ def _page(
     body.append(figure("paths"))
     body.append(render_html)
 
+    # Beyond the paper: the improved controller on the same fruits.
+    improved = results.get("improved")
+    im_rate = _stage(results, records, "improved") if isinstance(improved, Mapping) else None
+    if isinstance(improved, Mapping) and im_rate is not None:
+        name_i = str(improved.get("controller", "improved"))
+        vs = _mcnemar_of(improved.get("vs_paper"))
+        text = (
+            f"The controller '{name_i}' ({improved.get('description', '')})"
+            " ran on the same fresh fruits as the paper's controller. "
+            + _rate_sentence(im_rate, "trials")
+            + _modes_sentence(im_rate)
+            + "."
+        )
+        if vs is not None:
+            text += (
+                f" Against the paper's controller on the same fruits it won {vs[0]} pairs and "
+                f"lost {vs[1]} (McNemar's exact p {_p_text(vs[2])})."
+            )
+        if records.get("improved"):
+            text += " " + _failure_timing(records["improved"])
+        body.append("<h2>Beyond the paper</h2>")
+        body.append(_para(text))
+
     # The run.
     body.append("<h2>The run</h2>")
     stages = results.get("stages_s")
