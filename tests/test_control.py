@@ -266,3 +266,56 @@ def test_bad_law_settings_are_refused_by_name(kwargs: dict, needle: str) -> None
     sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0])
     with pytest.raises(InvalidValueError, match=needle):
         UncertaintyFeedback(FixedBelief(), sched, **kwargs)  # type: ignore[arg-type]
+
+
+def test_recovery_backs_off_when_caught_then_re_enters_further_in() -> None:
+    from edgecut.control import PathRecovery
+
+    belief = FixedBelief(0.9)
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0], gain=0.01, switch=0.5)
+    inner = UncertaintyFeedback(belief, sched, law="integral", rate=1e-9)  # type: ignore[arg-type]
+    rec = PathRecovery(inner, trigger=0.75, trigger_time=0.05, back_time=0.1, bias=0.003)
+    rates = []
+    for k in range(40):
+        if k == 12:
+            belief.p = 0.5  # no longer caught
+        offset, _ = rec.correct(0, 0.2, state(k + 1, t=0.01 * k), NOMINAL)
+        rates.append(rec.path_rate)
+    # Caught after 0.05 s above the trigger: backwards for 0.1 s, then forwards again.
+    assert rates[:5] == [1.0] * 5
+    assert rates[5:15] == [-1.0] * 10
+    assert rates[16:] == [1.0] * len(rates[16:])
+    assert rec.tries == 1
+    np.testing.assert_allclose(offset, [0.0, 0.003, 0.0], atol=1e-8)
+    assert [e["what"] for e in rec.events] == ["retreat", "re_enter"]
+
+
+def test_recovery_gives_up_after_its_tries() -> None:
+    from edgecut.control import PathRecovery
+
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0], gain=0.01, switch=0.5)
+    inner = UncertaintyFeedback(FixedBelief(1.0), sched)  # type: ignore[arg-type]
+    rec = PathRecovery(inner, trigger_time=0.0, back_time=0.05, max_tries=2)
+    backwards = 0
+    for k in range(500):
+        offset, _ = rec.correct(0, 0.2, state(k + 1, t=0.01 * k), NOMINAL)
+        backwards += rec.path_rate < 0
+        assert np.linalg.norm(offset) <= 0.01 + 1e-12
+    assert rec.tries == 2 and rec.path_rate == 1.0
+    assert backwards == 2 * 5
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "needle"),
+    [
+        ({"trigger": 1.0}, "trigger"),
+        ({"back_time": 0.0}, "back_time"),
+        ({"bias": -0.001}, "bias"),
+        ({"max_tries": -1}, "max_tries"),
+    ],
+)
+def test_bad_recovery_settings_are_refused_by_name(kwargs: dict, needle: str) -> None:
+    from edgecut.control import PathRecovery
+
+    with pytest.raises(InvalidValueError, match=needle):
+        PathRecovery(paper_controller(), **kwargs)

@@ -158,9 +158,11 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
     assert model.pulp_belief_ is not None and 0.0 < model.pulp_belief_ < 1.0
     for name, spec in CONTROLLERS.items():
         ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0])
-        assert ctl.name == name and ctl.law == spec.law
+        inner = getattr(ctl, "inner", ctl)
+        assert ctl.name == name and inner.law == spec.law
+        assert hasattr(ctl, "path_rate") == spec.recovery
         if spec.law == "integral" and spec.setpoint == "pulp_belief":
-            assert ctl.setpoint == model.pulp_belief_
+            assert inner.setpoint == model.pulp_belief_
     with pytest.raises(UnknownNameError, match="servo-side-normal"):
         make_controller("servo2", model.to_dict(), [0.0, 1.0, 0.0])
     old = model.to_dict()

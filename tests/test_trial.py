@@ -123,3 +123,52 @@ def test_same_seed_same_record() -> None:
 )
 def test_labels_follow_the_paper(outcome: str, label: str) -> None:
     assert label_of(outcome) == label
+
+
+def test_a_path_that_only_ever_backs_off_ends_within_the_time_budget() -> None:
+    from edgecut.config import Scenario
+    from edgecut.trial import run_trial
+
+    class AlwaysBack:
+        path_rate = -1.0
+
+        def reset(self) -> None:
+            pass
+
+        def correct(self, time_index, phase, state, nominal):  # type: ignore[no-untyped-def]
+            return np.zeros(3), 0.9
+
+    scenario = Scenario.default().model_copy(update={"on_failure": "continue"})
+    env = CuttingEnv(scenario)
+    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
+    rec = run_trial(env, dmp, AlwaysBack(), seed=2, mode="continuous", max_extra_time=0.5)
+    n_path = int(np.ceil(dmp.tau_ / env.control_dt - 1e-9))
+    assert rec.n_ticks <= n_path + int(round((0.2 + 0.5) / env.control_dt)) + 1
+    assert np.all(rec.snapshot_ticks == -1)  # it never got past the start
+    assert np.all(rec.nominal == rec.nominal[0])
+
+
+def test_backing_off_replays_the_path_in_reverse_then_resumes() -> None:
+    from edgecut.config import Scenario
+    from edgecut.trial import run_trial
+
+    class BackOnce:
+        def reset(self) -> None:
+            self.k = 0
+            self.path_rate = 1.0
+
+        def correct(self, time_index, phase, state, nominal):  # type: ignore[no-untyped-def]
+            self.k += 1
+            self.path_rate = -1.0 if 100 <= self.k < 130 else 1.0
+            return np.zeros(3), 0.5
+
+    scenario = Scenario.default().model_copy(update={"on_failure": "continue"})
+    env = CuttingEnv(scenario)
+    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
+    ctl = BackOnce()
+    back = run_trial(env, dmp, ctl, seed=2, mode="continuous")
+    plain = run_trial(env, dmp, None, seed=2, mode="continuous")
+    # 30 ticks back and 30 forward again over the same poses: 60 ticks longer.
+    assert back.n_ticks == plain.n_ticks + 60
+    np.testing.assert_array_equal(back.nominal[101:131], back.nominal[99:69:-1])
+    np.testing.assert_array_equal(back.nominal[-1], plain.nominal[-1])

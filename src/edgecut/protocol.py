@@ -38,6 +38,7 @@ from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import Scenario
 from edgecut.control import (
     GainSchedule,
+    PathRecovery,
     SideNormalSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
@@ -112,6 +113,8 @@ class ControllerSpec:
         rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
         direction: ``"paper"`` (toward the centre, then up) or ``"side_normal"``.
+        recovery: Wrap it in :class:`~edgecut.control.PathRecovery` (back the path off when
+            the belief stays 0.25 above the set point for 0.1 s; two tries).
         setpoint: The integral law's target belief: ``"half"`` (0.5, the paper's premise)
             or ``"pulp_belief"`` (the classifier's median belief on successful training
             trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`).
@@ -125,6 +128,7 @@ class ControllerSpec:
     filter_time_constant: float | None = None
     direction: Literal["paper", "side_normal"] = "paper"
     setpoint: Literal["half", "pulp_belief"] = "pulp_belief"
+    recovery: bool = False
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -165,6 +169,15 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             filter_time_constant=0.2,
         ),
         ControllerSpec(
+            "servo-recover",
+            "the servo, backing the path off and re-entering 3 mm further in when caught",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+            filter_time_constant=0.2,
+            recovery=True,
+        ),
+        ControllerSpec(
             "servo-side-normal",
             "the servo along the knife's side normal instead of the paper's two axes",
             mode="continuous",
@@ -197,7 +210,7 @@ def make_controller(
     gain: float = 0.01,
     switch: float = 0.5,
     control_dt: float = 0.01,
-) -> UncertaintyFeedback:
+) -> UncertaintyFeedback | PathRecovery:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -230,7 +243,7 @@ def make_controller(
                 "model file does not hold (written by an older edgecut); retrain it"
             )
         setpoint = float(model.pulp_belief_)
-    return UncertaintyFeedback(
+    ctl = UncertaintyFeedback(
         model,
         schedule,
         belief_filter=belief_filter,
@@ -239,6 +252,9 @@ def make_controller(
         rate=spec.rate,
         setpoint=setpoint,
     )
+    if spec.recovery:
+        return PathRecovery(ctl, trigger=min(setpoint + 0.25, 0.95))
+    return ctl
 
 
 def paper_controller(
@@ -251,7 +267,9 @@ def paper_controller(
 
     ``make_controller("paper", ...)``; see :func:`make_controller` for the arguments.
     """
-    return make_controller("paper", classifier, toward_center, gain=gain, switch=switch)
+    ctl = make_controller("paper", classifier, toward_center, gain=gain, switch=switch)
+    assert isinstance(ctl, UncertaintyFeedback)
+    return ctl
 
 
 def outcome_summary(records: Sequence[TrialRecord]) -> dict[str, Any]:

@@ -158,6 +158,7 @@ def run_trial(
     ik_iterations: int = 2,
     posture_gain: float = 0.0,
     controller_name: str | None = None,
+    max_extra_time: float = 3.0,
 ) -> TrialRecord:
     """Run one trial of the nominal path, open loop or corrected.
 
@@ -174,6 +175,8 @@ def run_trial(
             default 0 keeps the arm in the configuration it started in: a null-space drift
             is a joint-space step the stiff PID would turn into an effort transient.
         controller_name: Name recorded in the trial (defaults to the controller's class).
+        max_extra_time: Time (s) a controller that reverses the path (one with a
+            ``path_rate`` attribute) may add to the trial; the trial ends when it is used up.
 
     Returns:
         The trial's record.
@@ -189,7 +192,10 @@ def run_trial(
         controller.reset()
     tau = float(dmp.tau_)
     n_path = int(math.ceil(tau / dt - 1e-9))
-    n_total = n_path + int(round(settle / dt))
+    settle_ticks = int(round(settle / dt))
+    can_reverse = controller is not None and hasattr(controller, "path_rate")
+    extra = int(round(max_extra_time / dt)) if can_reverse else 0
+    n_total = n_path + settle_ticks + extra
     seg_len = n_path / N_SNAPSHOTS
     boundaries = [min(n_path, int(round((i + 1) * seg_len))) for i in range(N_SNAPSHOTS)]
     rec = _Recorder(n_total + 1)
@@ -202,6 +208,12 @@ def run_trial(
     rec.add(state, q_cmd, start, start, offset, belief, getattr(robot, "truth", None))
     nominal = start
     terminated = False
+    # The path's own history: a controller with ``path_rate`` < 0 runs it backwards (the
+    # DMP's phase reversed: the nominal poses replayed in reverse), then forwards again
+    # over the same poses until the DMP takes over where it stopped.
+    history: list[np.ndarray] = [start]
+    path_i = 0
+    settled = 0
     # Paper mode: the correction computed at a segment's end is the offset of the next
     # segment's end waypoint; the arm moves to it over that segment (linear ramp), as the
     # PR2 executes each segment as one smooth joint trajectory. Continuous mode: the
@@ -210,12 +222,23 @@ def run_trial(
     ramp_to = np.zeros(3)
     ramp_start, ramp_end = 0, 1
     for tick in range(1, n_total + 1):
-        if tick <= n_path:
-            out = dmp.step(dt)
-            nominal = np.asarray(getattr(out, "pose", out), dtype=np.float64)
+        rate = float(getattr(controller, "path_rate", 1.0)) if can_reverse else 1.0
+        if rate < 0.0 and path_i > 0:
+            path_i -= 1
+            nominal = history[path_i]
+        elif rate > 0.0 and path_i < n_path:
+            path_i += 1
+            if path_i < len(history):
+                nominal = history[path_i]
+            else:
+                out = dmp.step(dt)
+                nominal = np.asarray(getattr(out, "pose", out), dtype=np.float64)
+                history.append(nominal)
+        elif path_i >= n_path:
+            settled += 1
         if mode == "paper" and controller is not None:
-            frac = min(1.0, (tick - ramp_start) / max(ramp_end - ramp_start, 1))
-            offset = ramp_from + (ramp_to - ramp_from) * frac
+            frac = min(1.0, (path_i - ramp_start) / max(ramp_end - ramp_start, 1))
+            offset = ramp_from + (ramp_to - ramp_from) * max(frac, 0.0)
         commanded = nominal.copy()
         commanded[:3] += offset
         target = Pose.from_array(commanded)
@@ -223,18 +246,18 @@ def run_trial(
             q_cmd = arm.ik_step(q_cmd, target, dt=dt, posture_gain=posture_gain)
         state = robot.step(q_cmd)
         rec.add(state, q_cmd, nominal, commanded, offset, belief, getattr(robot, "truth", None))
-        at_boundary = seg < N_SNAPSHOTS and tick == boundaries[seg]
+        at_boundary = seg < N_SNAPSHOTS and path_i == boundaries[seg]
         if at_boundary:
             snapshot_ticks[seg] = tick
             snapshots[seg] = state.effort
-        if controller is not None and tick < n_path:
+        if controller is not None and path_i < n_path:
             if mode == "continuous":
                 time_index = min(seg, N_SNAPSHOTS - 1)
-                offset, belief = controller.correct(time_index, tick / n_path, state, nominal)
+                offset, belief = controller.correct(time_index, path_i / n_path, state, nominal)
             elif at_boundary:
-                new_offset, belief = controller.correct(seg, tick / n_path, state, nominal)
+                new_offset, belief = controller.correct(seg, path_i / n_path, state, nominal)
                 ramp_from, ramp_to = offset.copy(), np.asarray(new_offset, dtype=np.float64)
-                ramp_start = tick
+                ramp_start = path_i
                 ramp_end = boundaries[seg + 1] if seg + 1 < N_SNAPSHOTS else n_path
         if at_boundary:
             seg += 1
@@ -247,6 +270,8 @@ def run_trial(
             break
         if getattr(robot, "terminated", False):
             terminated = True
+            break
+        if path_i >= n_path and settled >= settle_ticks:
             break
     finish = getattr(robot, "finish", None)
     if terminated or finish is None:
