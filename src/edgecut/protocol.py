@@ -114,7 +114,7 @@ class ControllerSpec:
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
         direction: ``"paper"`` (toward the centre, then up) or ``"side_normal"``.
         recovery: Wrap it in :class:`~edgecut.control.PathRecovery` (back the path off when
-            the belief stays 0.25 above the set point for 0.1 s; two tries).
+            the belief stays 0.35 above the set point for 0.2 s; two tries, 1 mm each).
         setpoint: The integral law's target belief: ``"half"`` (0.5, the paper's premise)
             or ``"pulp_belief"`` (the classifier's median belief on successful training
             trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`).
@@ -170,7 +170,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ),
         ControllerSpec(
             "servo-recover",
-            "the servo, backing the path off and re-entering 3 mm further in when caught",
+            "the servo, backing the path off and re-entering 1 mm further in when caught",
             mode="continuous",
             law="integral",
             rate=0.005,
@@ -253,7 +253,9 @@ def make_controller(
         setpoint=setpoint,
     )
     if spec.recovery:
-        return PathRecovery(ctl, trigger=min(setpoint + 0.25, 0.95))
+        return PathRecovery(
+            ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001
+        )
     return ctl
 
 
