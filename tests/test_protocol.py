@@ -186,3 +186,12 @@ def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> N
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
     assert "The controller &#x27;servo&#x27;" in page or "The controller 'servo'" in page
+
+
+def test_the_command_line_lists_every_named_controller() -> None:
+    from edgecut.protocol import CONTROLLERS
+
+    for command in ("run", "reproduce"):
+        text = " ".join(RUNNER.invoke(app, [command, "--help"], terminal_width=200).output.split())
+        for name in CONTROLLERS:
+            assert name in text, (command, name)

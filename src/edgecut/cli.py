@@ -99,7 +99,7 @@ def reproduce(
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
         "'none' to skip. Names: paper, paper-continuous, paper-filtered, servo, servo-half, "
-        "servo-raw, servo-side-normal.",
+        "servo-raw, servo-recover, servo-side-normal.",
     ),
 ) -> None:
     """Run the paper's whole protocol in the simulator; write tables, figures and a report.
@@ -288,7 +288,7 @@ def run(
         "paper",
         "--controller",
         help="Controller with --classifier: paper, paper-continuous, paper-filtered, servo, "
-        "servo-half, servo-raw, servo-side-normal.",
+        "servo-half, servo-raw, servo-recover, servo-side-normal.",
     ),
     mode: str | None = typer.Option(
         None, "--mode", help="paper (24 segments) or continuous; default: the controller's."

@@ -253,9 +253,7 @@ def make_controller(
         setpoint=setpoint,
     )
     if spec.recovery:
-        return PathRecovery(
-            ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001
-        )
+        return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
     return ctl
 
 
