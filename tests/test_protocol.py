@@ -195,3 +195,20 @@ def test_the_command_line_lists_every_named_controller() -> None:
         text = " ".join(RUNNER.invoke(app, [command, "--help"], terminal_width=200).output.split())
         for name in CONTROLLERS:
             assert name in text, (command, name)
+
+
+@pytest.mark.parametrize("fmt", ["mcap", "sqlite3"])
+def test_a_campaign_exported_to_a_bag_retrains_to_the_same_coefficients(
+    quick_run: Path, tmp_path: Path, fmt: str
+) -> None:
+    from edgecut.medium import MediumClassifier, SnapshotDataset
+    from edgecut.store import TrialStore, export_rosbag, import_rosbag
+
+    store = TrialStore(quick_run / "store" / "dataset")
+    original = list(store.records())
+    back = import_rosbag(export_rosbag(store, tmp_path / "bag", fmt=fmt))  # type: ignore[arg-type]
+    assert [r.label for r in back] == [r.label for r in original]
+    a = MediumClassifier().fit_dataset(SnapshotDataset.from_records(original))
+    b = MediumClassifier().fit_dataset(SnapshotDataset.from_records(back))
+    assert a.coef_.tobytes() == b.coef_.tobytes()
+    assert a.intercept_.tobytes() == b.intercept_.tobytes()
