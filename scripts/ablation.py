@@ -6,9 +6,13 @@ improved stages off), then runs open loop and each controller of
 seeds), and prints one row per controller: successes with a Wilson 95 % interval, failures
 by mode, and McNemar's exact test against open loop and against the paper's controller.
 
+With ``--residual`` it adds the row ``servo+residual``: the servo on a classifier trained
+by the same protocol on the same trials with the residual feature map (efforts minus the
+dataset's mean effort at each time index) instead of the paper's.
+
 Usage:
     python scripts/ablation.py --out out/ablation --trials 300 [--config FILE]
-        [--controllers paper,servo,...] [--workers 2] [--seed 0]
+        [--controllers paper,servo,...] [--residual] [--workers 2] [--seed 0]
 
 Writes ``ablation.json`` and ``ablation.md`` under ``--out``.
 """
@@ -22,6 +26,7 @@ from pathlib import Path
 
 from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import load_scenario
+from edgecut.medium import paper_protocol
 from edgecut.protocol import (
     CONTROLLERS,
     controller_spec,
@@ -57,6 +62,7 @@ def main() -> None:
     ap.add_argument("--controllers", default=",".join(CONTROLLERS))
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=None)
+    ap.add_argument("--residual", action="store_true", help="Add servo on residual features.")
     args = ap.parse_args()
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     specs = [controller_spec(n) for n in names]  # refuse an unknown name before any work
@@ -102,6 +108,39 @@ def main() -> None:
             progress=False,
         )
         print(f"{spec.name}: {outcome_summary(runs[spec.name])['success']} / {args.trials}")
+    if args.residual:
+        sizes = base.results["sizes"]
+        res = paper_protocol(
+            base.dataset,
+            n_test=sizes["n_test"],
+            n_folds=sizes["n_folds"],
+            seed=seed,
+            feature_map="residual",
+        )
+        factory = functools.partial(
+            make_controller,
+            "servo",
+            res.model.to_dict(),
+            toward,
+            control_dt=scenario.physics.control_dt,
+        )
+        runs["servo+residual"] = run_campaign(
+            TrialSpec(
+                scenario,
+                dmp,
+                factory,
+                mode=controller_spec("servo").mode,
+                seed=p_seed,
+                controller_name="servo+residual",
+            ),
+            args.trials,
+            store=args.out / "store" / "servo+residual",
+            workers=args.workers,
+            progress=False,
+        )
+        print(
+            f"servo+residual: {outcome_summary(runs['servo+residual'])['success']} / {args.trials}"
+        )
     table = {
         "scenario": scenario.name,
         "seed": seed,
