@@ -13,7 +13,11 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 
 @pytest.mark.parametrize(
     ("script", "expected"),
-    [("fit_dmp.py", ["reproduction RMSE"]), ("gain_schedules.py", [])],
+    [
+        ("fit_dmp.py", ["reproduction RMSE"]),
+        ("gain_schedules.py", []),
+        ("closed_loop.py", ["open loop:", "classifier: median belief", "paper:", "servo:"]),
+    ],
 )
 def test_example_writes_its_figure(tmp_path: Path, script: str, expected: list[str]) -> None:
     out = tmp_path / "figure.png"
