@@ -212,3 +212,19 @@ def test_a_campaign_exported_to_a_bag_retrains_to_the_same_coefficients(
     b = MediumClassifier().fit_dataset(SnapshotDataset.from_records(back))
     assert a.coef_.tobytes() == b.coef_.tobytes()
     assert a.intercept_.tobytes() == b.intercept_.tobytes()
+
+
+def test_ablation_runs_every_named_controller_on_the_paired_fruits(tmp_path: Path) -> None:
+    from edgecut.protocol import CONTROLLERS
+
+    res = reproduce(out=tmp_path, sizes=TINY, paired=2, ablation=True, progress=False)
+    rows = res.results["paired"]["rows"]
+    assert set(rows) == {"open_loop", *CONTROLLERS}
+    seeds = {name: [r.seed for r in res.records[f"paired_{name}"]] for name in CONTROLLERS}
+    assert len({tuple(v) for v in seeds.values()}) == 1, "every controller on the same fruits"
+    tests = res.results["paired"]["mcnemar"]
+    assert all(f"{n}_vs_open_loop" in tests for n in CONTROLLERS)
+    tables = (tmp_path / "tables.md").read_text()
+    assert "servo-side-normal" in tables and "servo-recover" in tables
+    with pytest.raises(InvalidValueError, match="ablation needs paired"):
+        reproduce(out=tmp_path / "x", sizes=TINY, ablation=True, report=False, progress=False)

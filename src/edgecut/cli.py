@@ -94,6 +94,9 @@ def reproduce(
     ),
     resume: bool = typer.Option(False, "--resume", help="Reuse the trials already in --out."),
     render: bool = typer.Option(True, "--render/--no-render", help="Render a still and a GIF."),
+    ablation: bool = typer.Option(
+        False, "--ablation", help="With --paired N: every named controller on the N fruits."
+    ),
     controller: str = typer.Option(
         "servo",
         "--controller",
@@ -107,7 +110,8 @@ def reproduce(
     Demonstrate and fit the DMP, the nominal DMP on 10 fruits, 111 open-loop trials, the
     classifier's Table I (90 / 21 split, 10-fold grouped CV), 50 closed-loop trials with the
     paper's controller and, on the same fruits, with --controller; with --paired N, open
-    loop and both controllers on the same N fruits.
+    loop and both controllers on the same N fruits (with --ablation, every named controller:
+    the report's ablation table).
 
     Example:
         edgecut reproduce --out out --workers 2 --paired 300
@@ -127,6 +131,7 @@ def reproduce(
         sizes=QUICK_SIZES if quick else PAPER_SIZES,
         paired=paired,
         improved=None if controller == "none" else controller,
+        ablation=ablation,
         resume=resume,
         progress=True,
         render=render,

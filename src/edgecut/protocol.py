@@ -338,6 +338,7 @@ def reproduce(
     sizes: ProtocolSizes = PAPER_SIZES,
     paired: int = 0,
     improved: str | None = "servo",
+    ablation: bool = False,
     resume: bool = False,
     progress: bool = True,
     report: bool = True,
@@ -358,6 +359,8 @@ def reproduce(
         improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
             fresh fruits (a third row of Table II, compared by McNemar's exact test);
             ``None`` runs the paper's only.
+        ablation: With ``paired``, run every controller of :data:`CONTROLLERS` on the
+            paired fruits (the report's paired table becomes the ablation table).
         resume: Reuse trials already in the stores (same configuration only).
         progress: Show progress bars.
         report: Write tables, figures and ``report.html``.
@@ -372,6 +375,8 @@ def reproduce(
     if paired < 0:
         raise InvalidValueError(f"paired must be >= 0; got {paired}")
     improved_spec = None if improved is None else controller_spec(improved)
+    if ablation and not paired:
+        raise InvalidValueError("ablation needs paired > 0 (the fruits every controller runs on)")
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     say = log or (lambda _msg: None)
@@ -503,13 +508,23 @@ def reproduce(
         }
         say(_line("paired open loop", records["paired_open"]))
         say(_line("paired closed loop", records["paired_paper"]))
-        if improved_spec is not None:
-            name = improved_spec.name
+        extra = [] if improved_spec is None else [improved_spec.name]
+        if ablation:
+            extra = [n for n in CONTROLLERS if n != "paper"]
+        for name in extra:
+            spec_n = controller_spec(name)
+            factory_n = functools.partial(
+                make_controller,
+                name,
+                classifier.to_dict(),
+                toward_center,
+                control_dt=scenario.physics.control_dt,
+            )
             im_paired = TrialSpec(
                 scenario,
                 base.dmp_dict,
-                improved_factory,
-                mode=improved_spec.mode,
+                factory_n,
+                mode=spec_n.mode,
                 seed=p_seed,
                 controller_name=name,
             )
