@@ -437,24 +437,25 @@ def reproduce(
     )
     records["closed_loop"] = campaign("closed_loop", cl_spec, sizes.closed_loop)
     say(_line("closed loop (paper's controller)", records["closed_loop"]))
-    improved_factory = None
-    if improved_spec is not None:
-        # The same fresh fruits as the paper's controller (same stage seed): paired.
-        improved_factory = functools.partial(
+    model_json = classifier.to_dict()
+
+    def named_spec(name: str, campaign_seed: int) -> TrialSpec:
+        """A campaign of the named controller (its own trial mode) on the given seed."""
+        factory = functools.partial(
             make_controller,
-            improved_spec.name,
-            classifier.to_dict(),
+            name,
+            model_json,
             toward_center,
             control_dt=scenario.physics.control_dt,
         )
-        im_spec = TrialSpec(
-            scenario,
-            base.dmp_dict,
-            improved_factory,
-            mode=improved_spec.mode,
-            seed=stage_seed(seed, "closed_loop"),
-            controller_name=improved_spec.name,
+        mode = controller_spec(name).mode
+        return TrialSpec(
+            scenario, base.dmp_dict, factory, mode=mode, seed=campaign_seed, controller_name=name
         )
+
+    if improved_spec is not None:
+        # The same fresh fruits as the paper's controller (same stage seed): paired.
+        im_spec = named_spec(improved_spec.name, stage_seed(seed, "closed_loop"))
         records["improved"] = campaign("improved", im_spec, sizes.closed_loop)
         say(_line(f"closed loop ({improved_spec.name})", records["improved"]))
 
@@ -512,23 +513,7 @@ def reproduce(
         if ablation:
             extra = [n for n in CONTROLLERS if n != "paper"]
         for name in extra:
-            spec_n = controller_spec(name)
-            factory_n = functools.partial(
-                make_controller,
-                name,
-                classifier.to_dict(),
-                toward_center,
-                control_dt=scenario.physics.control_dt,
-            )
-            im_paired = TrialSpec(
-                scenario,
-                base.dmp_dict,
-                factory_n,
-                mode=spec_n.mode,
-                seed=p_seed,
-                controller_name=name,
-            )
-            records[f"paired_{name}"] = campaign(f"paired_{name}", im_paired, paired)
+            records[f"paired_{name}"] = campaign(f"paired_{name}", named_spec(name, p_seed), paired)
             rows[name] = outcome_summary(records[f"paired_{name}"])
             tests[f"{name}_vs_open_loop"] = mcnemar_paired(
                 records["paired_open"], records[f"paired_{name}"]
