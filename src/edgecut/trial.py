@@ -13,7 +13,12 @@ Two modes:
 * ``"continuous"``: a correction at every control tick (100 Hz to 1 kHz).
 
 Both record the 24-snapshot trace the classifier trains on: the efforts at the ends of the
-24 segments, with time index 0..23.
+24 segments, with time index 0..23 (a snapshot is taken the first time the path reaches a
+segment's end).
+
+A controller with a ``path_rate`` attribute may run the path backwards: the loop replays the
+nominal poses it came along in reverse, then forwards again, and steps the DMP once it is
+back where it stopped; ``max_extra_time`` bounds the time this may add to a trial.
 """
 
 from __future__ import annotations
@@ -54,8 +59,10 @@ class MotionPrimitive(Protocol):
 class Correction(Protocol):
     """What the loop needs of a controller (:class:`edgecut.control.UncertaintyFeedback`).
 
-    A controller may also have ``abort_reason`` (``str | None``; set it to end the trial)
-    and ``events`` (a list of dicts recorded in the trial).
+    A controller may also have ``abort_reason`` (``str | None``; set it to end the trial),
+    ``events`` (a list of dicts recorded in the trial) and ``path_rate`` (read every tick:
+    ``1`` runs the path forwards, a negative value backwards over the poses it came along,
+    ``0`` holds it; see :class:`edgecut.control.PathRecovery`).
     """
 
     def reset(self) -> None:
