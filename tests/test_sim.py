@@ -513,6 +513,7 @@ def test_outcome_thresholds_act_on_ground_truth_only(env: CuttingEnv) -> None:
     assert np.array_equal(np.array([s.effort for s in states]), a["effort"][:4])
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # NaN state
 def test_diverging_physics_raises_naming_the_seed(env: CuttingEnv) -> None:
     """The env's own check: with MuJoCo's auto-reset off, NaN reaches the joint state."""
     state = env.reset(seed=5)
@@ -525,6 +526,7 @@ def test_diverging_physics_raises_naming_the_seed(env: CuttingEnv) -> None:
         env.model.opt.disableflags &= ~int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
 
 
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")  # NaN state
 def test_diverging_physics_raises_with_default_options() -> None:
     fresh = CuttingEnv()
     state = fresh.reset(seed=5)
