@@ -16,38 +16,11 @@ With ``edgecut reproduce --out out``, the classifier is ``out/classifier.json``.
 from __future__ import annotations
 
 import argparse
-from typing import Any
 
 import numpy as np
+from _probe import ImposedOffset, probe_setup
 
-from edgecut.campaign import TrialSpec
-from edgecut.config import load_scenario
-from edgecut.dmp import CartesianDMP
-from edgecut.medium import MediumClassifier
-from edgecut.protocol import scenario_radial
-from edgecut.sim import CuttingEnv
 from edgecut.trial import run_trial
-
-
-class FixedOffset:
-    """A constant offset along the paper's schedule, recording the belief it would have had."""
-
-    def __init__(self, classifier: MediumClassifier, toward_center: np.ndarray, offset: float):
-        self.clf = classifier
-        self.toward_center = toward_center
-        self.offset = offset
-        self.beliefs: list[float] = []
-
-    def reset(self) -> None:
-        """Forget the last trial's beliefs."""
-        self.beliefs = []
-
-    def correct(self, time_index: int, phase: float, state: Any, nominal: Any) -> Any:
-        """The fixed offset, and the belief the classifier reads from the efforts."""
-        p = self.clf.proba_one(state.effort, time_index)
-        self.beliefs.append(p)
-        d = self.toward_center if phase < 0.5 else np.array([0.0, 0.0, 1.0])
-        return self.offset * d, p
 
 
 def main() -> None:
@@ -56,16 +29,12 @@ def main() -> None:
     ap.add_argument("--trials", type=int, default=8)
     ap.add_argument("--config", default=None)
     args = ap.parse_args()
-    clf = MediumClassifier.load(args.classifier)
-    scenario = load_scenario(args.config, on_failure="continue")
-    env = CuttingEnv(scenario)
-    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
-    toward = -scenario_radial(scenario)
+    clf, env, dmp, toward = probe_setup(args.classifier, args.config)
     print("offset along the schedule (+: toward the pulp), over", args.trials, "fruits")
     for offset in (0.004, 0.0, -0.003, -0.006, -0.010):
         beliefs, depths = [], []
         for s in range(args.trials):
-            ctl = FixedOffset(clf, toward, offset)
+            ctl = ImposedOffset(clf, toward, lambda _k, o=offset: o)
             rec = run_trial(env, dmp, ctl, seed=777 + s)
             beliefs.append(float(np.mean(ctl.beliefs[:12])))
             depths.append(float(rec.truth["peel_depth"][: rec.n_ticks // 2].max()))

@@ -23,36 +23,9 @@ import argparse
 from typing import Any
 
 import numpy as np
+from _probe import ImposedOffset, probe_setup
 
-from edgecut.campaign import TrialSpec
-from edgecut.config import load_scenario
-from edgecut.dmp import CartesianDMP
-from edgecut.medium import MediumClassifier
-from edgecut.protocol import scenario_radial
-from edgecut.sim import CuttingEnv
 from edgecut.trial import run_trial
-
-
-class Alternate:
-    """+A, -A, +A, ... along the paper's schedule, one value per segment."""
-
-    def __init__(self, classifier: MediumClassifier, toward_center: np.ndarray, amplitude: float):
-        self.clf = classifier
-        self.toward_center = toward_center
-        self.amplitude = amplitude
-        self.beliefs: list[float] = []
-
-    def reset(self) -> None:
-        """Forget the last trial."""
-        self.beliefs = []
-
-    def correct(self, time_index: int, phase: float, state: Any, nominal: Any) -> Any:
-        """The alternating offset, and the belief the classifier reads."""
-        p = self.clf.proba_one(state.effort, time_index)
-        self.beliefs.append(p)
-        d = self.toward_center if phase < 0.5 else np.array([0.0, 0.0, 1.0])
-        sign = 1.0 if time_index % 2 == 0 else -1.0
-        return sign * self.amplitude * d, p
 
 
 def main() -> None:
@@ -64,9 +37,7 @@ def main() -> None:
     ap.add_argument("--air", action="store_true", help="Switch the tissue force off.")
     ap.add_argument("--config", default=None)
     args = ap.parse_args()
-    clf = MediumClassifier.load(args.classifier)
-    scenario = load_scenario(args.config, on_failure="continue")
-    env = CuttingEnv(scenario)
+    clf, env, dmp, toward = probe_setup(args.classifier, args.config)
     if args.air:
         from edgecut.sim.fruit import PULP
         from edgecut.sim.tissue import TissueSample
@@ -82,12 +53,11 @@ def main() -> None:
             return state
 
         env.reset = reset  # type: ignore[method-assign]
-    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
-    toward = -scenario_radial(scenario)
     to_pulp: list[float] = []
     to_peel: list[float] = []
     for s in range(args.trials):
-        ctl = Alternate(clf, toward, args.amplitude)
+        amp = args.amplitude
+        ctl = ImposedOffset(clf, toward, lambda k, a=amp: a if k % 2 == 0 else -a)
         run_trial(env, dmp, ctl, seed=777 + s)
         # belief k is read at the end of segment k, after the arm moved to offset k - 1's
         # sign: +A (toward the pulp) when k - 1 is even.
