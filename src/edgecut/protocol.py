@@ -427,16 +427,6 @@ def reproduce(
 
     # 5. Closed loop on fresh fruits.
     toward_center = (-np.asarray(scenario_radial(scenario))).tolist()
-    factory = functools.partial(paper_controller, classifier.to_dict(), toward_center)
-    cl_spec = TrialSpec(
-        scenario,
-        base.dmp_dict,
-        factory,
-        seed=stage_seed(seed, "closed_loop"),
-        controller_name="paper",
-    )
-    records["closed_loop"] = campaign("closed_loop", cl_spec, sizes.closed_loop)
-    say(_line("closed loop (paper's controller)", records["closed_loop"]))
     model_json = classifier.to_dict()
 
     def named_spec(name: str, campaign_seed: int) -> TrialSpec:
@@ -453,12 +443,16 @@ def reproduce(
             scenario, base.dmp_dict, factory, mode=mode, seed=campaign_seed, controller_name=name
         )
 
+    cl_spec = named_spec("paper", stage_seed(seed, "closed_loop"))
+    records["closed_loop"] = campaign("closed_loop", cl_spec, sizes.closed_loop)
+    say(_line("closed loop (paper's controller)", records["closed_loop"]))
     if improved_spec is not None:
         # The same fresh fruits as the paper's controller (same stage seed): paired.
         im_spec = named_spec(improved_spec.name, stage_seed(seed, "closed_loop"))
         records["improved"] = campaign("improved", im_spec, sizes.closed_loop)
         say(_line(f"closed loop ({improved_spec.name})", records["improved"]))
 
+    dataset_summary = outcome_summary(records["dataset"])
     results: dict[str, Any] = {
         "edgecut_version": edgecut.__version__,
         "seed": seed,
@@ -467,8 +461,8 @@ def reproduce(
         "config_hash": scenario.config_hash(),
         "sizes": sizes.__dict__,
         "nominal": outcome_summary(records["nominal"]),
-        "dataset": outcome_summary(records["dataset"]),
-        "open_loop": outcome_summary(records["dataset"]),
+        "dataset": dataset_summary,
+        "open_loop": dataset_summary,
         "closed_loop": outcome_summary(records["closed_loop"]),
         "classifier": {
             "validation": table1.validation.to_dict(),
@@ -495,9 +489,7 @@ def reproduce(
     if paired:
         p_seed = stage_seed(seed, "paired")
         open_spec = TrialSpec(scenario, base.dmp_dict, None, seed=p_seed)
-        closed_spec = TrialSpec(
-            scenario, base.dmp_dict, factory, seed=p_seed, controller_name="paper"
-        )
+        closed_spec = named_spec("paper", p_seed)
         records["paired_open"] = campaign("paired_open", open_spec, paired)
         records["paired_paper"] = campaign("paired_paper", closed_spec, paired)
         rows = {
