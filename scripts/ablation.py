@@ -73,7 +73,7 @@ def main() -> None:
         out=args.out / "protocol",
         seed=seed,
         workers=args.workers,
-        improved=None,
+        improved="none",
         report=False,
         progress=False,
         log=print,

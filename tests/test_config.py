@@ -196,3 +196,19 @@ def test_the_shipped_harder_scenarios_load_and_differ_from_the_paper(name: str) 
     s = load_scenario(config_dir() / f"{name}.toml")
     assert s.name == name
     assert s.config_hash() != load_scenario().config_hash()
+
+
+def test_the_control_table_names_a_known_controller() -> None:
+    assert Scenario.default().control.controller == "servo"
+    assert scenario_from_dict(changed("control.controller", "servo-raw")).control.controller == (
+        "servo-raw"
+    )
+    assert scenario_from_dict(changed("control.controller", "none")).control.controller == "none"
+    with pytest.raises(ConfigError, match=r"control.*servo-recover.*got 'sevro'"):
+        scenario_from_dict(changed("control.controller", "sevro"))
+
+
+def test_the_control_table_does_not_change_the_trial_distributions_hash() -> None:
+    other = scenario_from_dict(changed("control.controller", "paper-filtered"))
+    assert other.config_hash() == Scenario.default().config_hash()
+    assert other.to_dict()["control"] == {"controller": "paper-filtered"}

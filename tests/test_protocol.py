@@ -228,3 +228,21 @@ def test_ablation_runs_every_named_controller_on_the_paired_fruits(tmp_path: Pat
     assert "servo-side-normal" in tables and "servo-recover" in tables
     with pytest.raises(InvalidValueError, match="ablation needs paired"):
         reproduce(out=tmp_path / "x", sizes=TINY, ablation=True, report=False, progress=False)
+
+
+def test_the_scenarios_control_table_chooses_the_improved_controller(tmp_path: Path) -> None:
+    from edgecut.config import Scenario
+
+    base = Scenario.default()
+    chosen = base.model_copy(
+        update={"control": base.control.model_copy(update={"controller": "servo-raw"})}
+    )
+    res = reproduce(chosen, out=tmp_path / "a", sizes=TINY, report=False, progress=False)
+    assert res.results["improved"]["controller"] == "servo-raw"
+    assert res.results["config"]["control"] == {"controller": "servo-raw"}
+    # The argument overrides the file; "none" runs the paper's controller only.
+    res = reproduce(
+        chosen, out=tmp_path / "b", sizes=TINY, improved="none", report=False, progress=False
+    )
+    assert "improved" not in res.results
+    assert "improved" not in res.records

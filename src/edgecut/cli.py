@@ -97,12 +97,13 @@ def reproduce(
     ablation: bool = typer.Option(
         False, "--ablation", help="With --paired N: every named controller on the N fruits."
     ),
-    controller: str = typer.Option(
-        "servo",
+    controller: str | None = typer.Option(
+        None,
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
-        "'none' to skip. Names: paper, paper-continuous, paper-filtered, servo, servo-half, "
-        "servo-raw, servo-recover, servo-side-normal.",
+        "'none' to skip; default: the scenario's [control] controller (servo). Names: paper, "
+        "paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
+        "servo-side-normal.",
     ),
 ) -> None:
     """Run the paper's whole protocol in the simulator; write tables, figures and a report.
@@ -130,7 +131,7 @@ def reproduce(
         scheduler=scheduler,
         sizes=QUICK_SIZES if quick else PAPER_SIZES,
         paired=paired,
-        improved=None if controller == "none" else controller,
+        improved=controller,
         ablation=ablation,
         resume=resume,
         progress=True,

@@ -287,6 +287,16 @@ class NominalConfig(_Model):
         )
 
 
+class ControlConfig(_Model):
+    """Which closed-loop controller the protocol runs beside the paper's."""
+
+    controller: str = "servo"
+    """A name of :data:`edgecut.protocol.CONTROLLERS`: the improved controller that
+    ``edgecut reproduce`` runs on the paper controller's fruits (Table II's third row), or
+    ``"none"`` to run the paper's only. ``--controller`` on the command line overrides it.
+    :func:`scenario_from_dict` (and so :func:`load_scenario`) refuses an unknown name."""
+
+
 class Scenario(_Model):
     """Everything that defines a simulated trial distribution."""
 
@@ -303,6 +313,9 @@ class Scenario(_Model):
     nominal: NominalConfig = NominalConfig()
     on_failure: Literal["abort", "continue"] = "abort"
     """What a trial does once it fails: stop, or run the path to its end (dataset collection)."""
+    control: ControlConfig = ControlConfig()
+    """The protocol's choice of controller; not part of :meth:`config_hash` (it does not
+    change which trials a store holds)."""
 
     @classmethod
     def default(cls) -> Scenario:
@@ -314,8 +327,10 @@ class Scenario(_Model):
         return json.loads(self.model_dump_json())
 
     def config_hash(self) -> str:
-        """SHA-256 (hex, 16 chars) of the resolved configuration."""
-        text = json.dumps(self.to_dict(), sort_keys=True)
+        """SHA-256 (hex, 16 chars) of the resolved trial distribution (all but ``control``)."""
+        data = self.to_dict()
+        data.pop("control", None)
+        text = json.dumps(data, sort_keys=True)
         return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
@@ -406,6 +421,16 @@ def _merge(base: dict[str, Any], top: dict[str, Any]) -> dict[str, Any]:
 def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scenario:
     """Validate a scenario given as a dictionary (the parsed TOML)."""
     try:
-        return Scenario.model_validate(data)
+        scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format_validation_error(exc, source)) from None
+    from edgecut.protocol import CONTROLLERS  # here: protocol imports this module
+
+    name = scenario.control.controller
+    if name != "none" and name not in CONTROLLERS:
+        names = ", ".join(sorted(CONTROLLERS))
+        raise ConfigError(
+            f"invalid scenario {source}: field 'control.controller' must be one of {names} "
+            f"or 'none'; got {name!r}"
+        )
+    return scenario

@@ -337,7 +337,7 @@ def reproduce(
     scheduler: Any = None,
     sizes: ProtocolSizes = PAPER_SIZES,
     paired: int = 0,
-    improved: str | None = "servo",
+    improved: str | None = None,
     ablation: bool = False,
     resume: bool = False,
     progress: bool = True,
@@ -358,7 +358,8 @@ def reproduce(
         paired: Fruits on which open and closed loop both run (0: none).
         improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
             fresh fruits (a third row of Table II, compared by McNemar's exact test);
-            ``None`` runs the paper's only.
+            ``"none"`` runs the paper's only; ``None`` takes the scenario's
+            ``[control] controller`` (``"servo"`` unless the file says otherwise).
         ablation: With ``paired``, run every controller of :data:`CONTROLLERS` on the
             paired fruits (the report's paired table becomes the ablation table).
         resume: Reuse trials already in the stores (same configuration only).
@@ -374,7 +375,9 @@ def reproduce(
     seed = scenario.seed if seed is None else int(seed)
     if paired < 0:
         raise InvalidValueError(f"paired must be >= 0; got {paired}")
-    improved_spec = None if improved is None else controller_spec(improved)
+    if improved is None:
+        improved = scenario.control.controller
+    improved_spec = None if improved == "none" else controller_spec(improved)
     if ablation and not paired:
         raise InvalidValueError("ablation needs paired > 0 (the fruits every controller runs on)")
     out = Path(out)
