@@ -49,7 +49,7 @@ def test_wilson_interval_known_value() -> None:
 
 
 @pytest.mark.parametrize(
-    ("k", "n"), [(0, 1), (1, 1), (0, 10), (2, 10), (55, 111), (36, 50), (7, 7)]
+    ("k", "n"), [(0, 1), (1, 1), (0, 10), (2, 10), (55, 111), (36, 50), (7, 7), (0, 3), (10, 10)]
 )
 def test_wilson_interval_matches_the_formula_and_scipy(k: int, n: int) -> None:
     z = 1.959964

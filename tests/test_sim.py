@@ -271,26 +271,45 @@ def test_sideways_yields_in_pulp_and_holds_in_peel_at_depth() -> None:
     e = blade_at(fruit, THETA)[1]
     spread = np.linspace(-0.5, 0.5, k_samples) * l_peel
     _, depth = fruit.locate(p_peel + np.outer(spread, e))
-    embedded = float(np.maximum(depth, 0.0).sum())
-    y_peel = l_peel * fruit.peel.yield_force
-    y_peel += l_peel / k_samples * fruit.peel.yield_per_depth * embedded
+    tear = l_peel / k_samples * fruit.peel.yield_per_depth * float(np.maximum(depth, 0.0).sum())
+    y_crush = l_peel * fruit.peel.yield_force + tear  # pressing outward into intact albedo
+    y_back = l_peel * fruit.pulp.yield_force + tear  # moving back toward the pulp
     k_peel = l_peel * fruit.peel.stiffness
     y_pulp, k_pulp = l_pulp * fruit.pulp.yield_force, l_pulp * fruit.pulp.stiffness
-    # The peel is far stiffer sideways (nearly rigid) and yields at a far higher force.
+    # The peel is far stiffer sideways (nearly rigid) and crushes at a far higher force.
     assert k_peel > 10.0 * k_pulp
-    assert y_peel > 10.0 * y_pulp
-    offset = 2.0 * max(y_pulp / k_pulp, y_peel / k_peel)  # past both yield points
+    assert y_crush > 10.0 * y_pulp
+    offset = 2.0 * max(y_pulp / k_pulp, y_crush / k_peel)  # past every yield point
 
+    # n points toward the centre (the pulp): +offset moves the blade inward.
     s_pulp, _, n = lateral_push(fruit, p_pulp, offset)
     assert -(s_pulp.force @ n) == pytest.approx(y_pulp, rel=1e-9)  # yielded: at the yield force
     assert y_pulp < 1.0  # a fraction of a newton
     assert s_pulp.lateral_offset == pytest.approx(y_pulp / k_pulp, rel=1e-9)  # stopped growing
 
-    s_peel, _, n = lateral_push(fruit, p_peel, offset)
-    assert -(s_peel.force @ n) == pytest.approx(y_peel, rel=1e-9)
-    assert -(s_peel.force @ n) > 10.0 * y_pulp
-    # Before it yields the peel barely gives: its elastic displacement is a fraction of a mm.
-    assert y_peel / k_peel < 1e-3
+    s_out, _, n = lateral_push(fruit, p_peel, -offset)  # deeper into the peel: crushing it
+    assert s_out.force @ n == pytest.approx(y_crush, rel=1e-9)
+    s_back, _, n = lateral_push(fruit, p_peel, offset)  # back toward the pulp: tearing out
+    assert -(s_back.force @ n) == pytest.approx(y_back, rel=1e-9)
+    assert y_back < 0.5 * y_crush
+    # The intact albedo crushes only past anything the arm can push (tens of newtons), and
+    # under such a push it gives a fraction of a millimetre.
+    assert y_crush > 100.0
+    assert 50.0 / k_peel < 1e-3
+
+
+def test_a_flat_pressed_on_the_albedo_from_the_pulp_stays_out_of_it() -> None:
+    """The crush strength is the wall a blade pushed sideways toward the peel meets."""
+    fruit = plain_fruit(friction=0.0, viscosity=0.0)
+    d, *_ = blade_at(fruit, THETA)
+    near = fruit.center + (fruit.inner_radius - 0.0008) * d  # 0.8 mm inside the boundary
+    tissue = model(fruit)
+    length = edge_weight(fruit, near, tissue)
+    sample, tissue, n = lateral_push(fruit, near, -0.004)  # 4 mm outward, in 0.2 s
+    pushing_back = sample.force @ n  # the albedo pushes the blade back toward the pulp
+    assert pushing_back > 20.0 * length * fruit.pulp.yield_force
+    assert pushing_back > 50.0  # more than the arm can push: the blade stops at the albedo
+    assert pushing_back < length * fruit.peel.yield_force  # elastic: not crushed
 
 
 def test_peel_holds_more_rigidly_with_depth() -> None:
@@ -303,6 +322,34 @@ def test_peel_holds_more_rigidly_with_depth() -> None:
         sample, _, n = lateral_push(fruit, p, 0.02)  # far past any yield point
         forces.append(-(sample.force @ n))
     assert forces[0] < forces[1] < forces[2]
+
+
+def test_the_peel_grips_a_deeper_blade_harder() -> None:
+    """Friction on the flats grows with the edge's depth in the peel (clamping per depth)."""
+    base = plain_fruit(viscosity=0.0, toughness=0.0, clamping_per_depth=0.0)
+    gripping = dataclasses.replace(
+        base, peel=dataclasses.replace(base.peel, clamping_per_depth=3.0e5)
+    )
+    d, e, n, c = blade_at(base, THETA)
+    v = 0.01 * c
+    extra = []
+    for depth in (0.2, 0.5, 0.8):
+        p = base.center + (base.inner_radius + depth * base.peel_thickness) * d
+        tissue = model(base)
+        length = edge_weight(base, p, tissue)
+        k_samples = SCENARIO.tissue.edge_samples
+        spread = np.linspace(-0.5, 0.5, k_samples) * length
+        _, depths = base.locate(p + np.outer(spread, e))
+        plain = -(tissue.step(p, v, e, n, c, 1e-3).force @ c)
+        gripped = -(model(gripping).step(p, v, e, n, c, 1e-3).force @ c)
+        expected = (
+            (length / k_samples * base.peel.friction * 3.0e5 * float(np.maximum(depths, 0).sum()))
+            * 0.01
+            / math.sqrt(0.01**2 + tissue.v0**2)
+        )
+        assert gripped - plain == pytest.approx(expected, rel=1e-9)
+        extra.append(gripped - plain)
+    assert extra[0] < extra[1] < extra[2]
 
 
 @settings(max_examples=30, deadline=None)
@@ -326,7 +373,9 @@ def lipschitz_bound(fruit: Fruit, point: np.ndarray, dt: float) -> float:
     props = fruit.pulp if medium[0] == PULP else fruit.peel
     length = edge_weight(fruit, point, tissue)
     g = length * props.toughness
-    muq = length * props.friction * props.clamping
+    # The clamping grows with depth in the peel, at most the peel's full (irregular) thickness.
+    clamping = props.clamping + props.clamping_per_depth * 2.0 * fruit.peel_thickness
+    muq = length * props.friction * clamping
     return (2.0 * g + muq) / tissue.v0 + length * props.viscosity + length * props.stiffness * dt
 
 

@@ -161,6 +161,10 @@ class MediumConfig(_Model):
     """Knife-flesh friction coefficient (0.2-0.6, reference README)."""
     clamping: float = Field(gt=0.0)
     """Normal force per metre of edge (N/m) with which the tissue clamps the blade flats."""
+    clamping_per_depth: float = Field(0.0, ge=0.0)
+    """Growth of the clamping force with the edge's depth in the medium (N per metre of edge
+    per m): the flat's area in contact grows with depth, so a blade deep in the peel is
+    gripped harder."""
     viscosity: float = Field(ge=0.0)
     """Viscous drag per metre of edge (N·s/m²)."""
 

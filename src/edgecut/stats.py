@@ -53,7 +53,8 @@ def wilson_interval(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     denom = 1.0 + z2 / n
     center = (p + z2 / (2 * n)) / denom
     half = z * math.sqrt(p * (1.0 - p) / n + z2 / (4 * n * n)) / denom
-    return max(0.0, center - half), min(1.0, center + half)
+    # The interval contains p exactly (at k = 0 or k = n rounding would leave it a ulp out).
+    return min(p, max(0.0, center - half)), max(p, min(1.0, center + half))
 
 
 def mcnemar_exact(b: int, c: int) -> float:

@@ -66,6 +66,8 @@ class GroundTruth:
         force: (3,) tissue force on the blade at the tick's end, root frame (N).
         max_force: Largest tissue force magnitude during the tick (N).
         edge_position: (3,) middle of the edge (m).
+        edge_depth: Signed distance (m) to the boundary of the edge sample nearest the peel
+            at the tick's end: positive inside the peel, negative inside the pulp.
     """
 
     medium: str
@@ -75,6 +77,7 @@ class GroundTruth:
     force: np.ndarray
     max_force: float
     edge_position: np.ndarray
+    edge_depth: float = math.nan
 
 
 @dataclass(frozen=True)
@@ -293,6 +296,7 @@ class CuttingEnv:
             force=np.zeros(3),
             max_force=0.0,
             edge_position=d.site_xpos[self._edge_site].copy(),
+            edge_depth=sample.edge_depth,
         )
         self.start_pose = start
         return self._state()
@@ -416,6 +420,7 @@ class CuttingEnv:
             force=sample.force.copy(),
             max_force=max_force,
             edge_position=sample.point,
+            edge_depth=sample.edge_depth,
         )
         return self._state()
 

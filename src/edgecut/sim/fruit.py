@@ -65,6 +65,7 @@ class MediumProperties:
         friction: Knife-flesh friction coefficient.
         clamping: Normal clamping force per metre of edge (N/m).
         viscosity: Viscous drag per metre of edge (N·s/m²).
+        clamping_per_depth: Growth of the clamping force with depth in the medium (N/m²).
     """
 
     toughness: float
@@ -74,6 +75,7 @@ class MediumProperties:
     friction: float
     clamping: float
     viscosity: float
+    clamping_per_depth: float = 0.0
 
     @classmethod
     def sample(
@@ -88,6 +90,7 @@ class MediumProperties:
             friction=cfg.friction,
             clamping=cfg.clamping,
             viscosity=cfg.viscosity,
+            clamping_per_depth=cfg.clamping_per_depth,
         )
 
 
@@ -362,4 +365,5 @@ def _median_medium(cfg: MediumConfig) -> MediumProperties:
         friction=cfg.friction,
         clamping=cfg.clamping,
         viscosity=cfg.viscosity,
+        clamping_per_depth=cfg.clamping_per_depth,
     )

@@ -18,8 +18,10 @@ ICRA 2019):
   at a distance ``m`` inside it: the vesicles near the peel are attached to the segment's
   membrane and the albedo, so the pulp resists more as the blade approaches the peel;
 * **friction** on the flats, against the in-plane velocity ``v_t = v - v_n n``:
-  ``F_fr = -(Σ_j (L/K) μ_{m_j} q_{m_j} + μ_s |k δ|) · v_t / sqrt(|v_t|² + v_0²)``
-  (smoothed Coulomb): the tissue clamps the flats with ``q`` per length, and a blade
+  ``F_fr = -(Σ_j (L/K) μ_{m_j} (q_{m_j} + q'_{m_j} depth_j) + μ_s |k δ|) · t̂``,
+  ``t̂ = v_t / sqrt(|v_t|² + v_0²)``
+  (smoothed Coulomb): the tissue clamps the flats with ``q`` per length, more the deeper
+  the edge is in the peel (``q'``: the flat's area in contact grows with depth), and a blade
   pressed sideways (the lateral force ``k δ`` below) rubs harder on the medium it presses
   into, of mean friction coefficient ``μ_s``;
 * **viscous** drag ``F_v = -Σ_j (L/K) b_{m_j} v``;
@@ -35,7 +37,11 @@ ICRA 2019):
   so a blade moves freely sideways through it, and far more than the arm can push in the
   albedo (its crushing strength times the blade's width), so a blade pushed sideways
   against the peel presses on it rather than entering it: a knife gets into the peel edge
-  first, by cutting. ``Y'_peel · depth`` is the albedo the blade must tear to come out
+  first, by cutting. The crush strength acts only where the flat presses *outward* into
+  intact albedo (the probe beside sample ``j`` deeper in the peel than the sample itself).
+  A blade whose edge is in the peel and that moves back toward the pulp pushes only the
+  sliver of albedo between its flat and the pulp, which the soft pulp behind it lets go:
+  there ``Y`` is the pulp's. ``Y'_peel · depth`` is the albedo the blade must tear to come out
   sideways once its edge is in the peel: a blade deep in the peel is held ever more
   rigidly, the paper's closed-loop failures, where the knife could not tear the peel with
   the side of the blade.
@@ -71,6 +77,9 @@ class TissueSample(NamedTuple):
         pulp_margin: Distance inside the boundary of the middle of the edge (m, >= 0).
         peel_fraction: Fraction of the edge samples in the peel.
         lateral_offset: The plastic element's offset ``δ`` (m).
+        edge_depth: Signed distance (m) to the boundary of the edge sample nearest the
+            peel: positive inside the peel, negative inside the pulp (what a perfect
+            medium sensor would read; the oracle of ``scripts/probe_oracle.py``).
     """
 
     force: np.ndarray
@@ -80,6 +89,7 @@ class TissueSample(NamedTuple):
     pulp_margin: float
     peel_fraction: float
     lateral_offset: float
+    edge_depth: float = math.nan
 
 
 class TissueModel:
@@ -137,6 +147,7 @@ class TissueModel:
             ]
         )
         self._y1_peel = float(fruit.peel.yield_per_depth)
+        self._muq1_peel = float(fruit.peel.friction * fruit.peel.clamping_per_depth)
         self._force = 0.0
         self._lateral = 0.0
         self._mid = self.n_samples // 2
@@ -181,10 +192,11 @@ class TissueModel:
         n_peel = int(in_peel.sum())
         peel_depth = float(depth[in_peel].max()) if n_peel else 0.0
         pulp_margin = float(-depth[self._mid]) if mid_medium == PULP else 0.0
+        nearest = float(depth.max())
         if not medium.any():  # every sample in the air
             self._force = 0.0
             self._lateral = 0.0
-            return TissueSample(_ZERO3, edge_mid, mid_medium, 0.0, 0.0, 0.0, 0.0)
+            return TissueSample(_ZERO3, edge_mid, mid_medium, 0.0, 0.0, 0.0, 0.0, nearest)
 
         G, muq, b = (w * self._table[medium, :3].sum(axis=0)).tolist()
         if self.gradient > 0.0:
@@ -193,6 +205,9 @@ class TissueModel:
             near = np.exp(depth[in_pulp] / self.gradient_length)
             G += w * self._G_pulp * self.gradient * float(near.sum())
         embed = np.where(in_peel, depth, 0.0)
+        if n_peel and self._muq1_peel > 0.0:
+            # The flat's contact with the albedo grows with the edge's depth in it.
+            muq += w * self._muq1_peel * float(embed.sum())
         vx, vy, vz = float(velocity[0]), float(velocity[1]), float(velocity[2])
         ex, ey, ez = float(e[0]), float(e[1]), float(e[2])
         nx, ny, nz = float(n[0]), float(n[1]), float(n[2])
@@ -210,9 +225,14 @@ class TissueModel:
         # Incremental form dF = k dδ: the force stays continuous when the medium beside the
         # flat changes (a blade that reaches the peel starts compressing it from zero).
         push = self._lateral + v_n * dt  # sign of the displacement decides the side
-        side = media[K : 2 * K] if push >= 0.0 else media[2 * K :]
-        k, fy, mu_side = (w * self._table[side, 3:].sum(axis=0)).tolist()
+        probes = slice(K, 2 * K) if push >= 0.0 else slice(2 * K, 3 * K)
+        side = media[probes]
+        k, mu_side = (w * self._table[side][:, (3, 5)].sum(axis=0)).tolist()
         mu_side /= length
+        # Crushing intact albedo only where the flat presses outward into it; coming back
+        # toward the pulp, the sliver of albedo beside the flat yields as the pulp behind it.
+        crush = np.where((side == PEEL) & (depths[probes] <= depth), PULP, side)
+        fy = w * float(self._table[crush, 4].sum())
         fy += w * self._y1_peel * float(embed.sum())
         kd = self._force + k * v_n * dt
         if abs(kd) > fy:
@@ -255,4 +275,5 @@ class TissueModel:
             pulp_margin=max(pulp_margin, 0.0),
             peel_fraction=n_peel / self.n_samples,
             lateral_offset=delta,
+            edge_depth=nearest,
         )
