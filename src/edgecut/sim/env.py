@@ -296,7 +296,7 @@ class CuttingEnv:
             force=np.zeros(3),
             max_force=0.0,
             edge_position=d.site_xpos[self._edge_site].copy(),
-            edge_depth=sample.edge_depth,
+            edge_depth=self.tissue.edge_depth,
         )
         self.start_pose = start
         return self._state()
@@ -420,7 +420,7 @@ class CuttingEnv:
             force=sample.force.copy(),
             max_force=max_force,
             edge_position=sample.point,
-            edge_depth=sample.edge_depth,
+            edge_depth=self.tissue.edge_depth,
         )
         return self._state()
 

@@ -77,9 +77,6 @@ class TissueSample(NamedTuple):
         pulp_margin: Distance inside the boundary of the middle of the edge (m, >= 0).
         peel_fraction: Fraction of the edge samples in the peel.
         lateral_offset: The plastic element's offset ``δ`` (m).
-        edge_depth: Signed distance (m) to the boundary of the edge sample nearest the
-            peel: positive inside the peel, negative inside the pulp (what a perfect
-            medium sensor would read; the oracle of ``scripts/probe_oracle.py``).
     """
 
     force: np.ndarray
@@ -89,7 +86,6 @@ class TissueSample(NamedTuple):
     pulp_margin: float
     peel_fraction: float
     lateral_offset: float
-    edge_depth: float = math.nan
 
 
 class TissueModel:
@@ -150,8 +146,18 @@ class TissueModel:
         self._muq1_peel = float(fruit.peel.friction * fruit.peel.clamping_per_depth)
         self._force = 0.0
         self._lateral = 0.0
+        self._depth: np.ndarray | None = None
         self._mid = self.n_samples // 2
         self._spread_col = self._spread[:, None].copy()
+
+    @property
+    def edge_depth(self) -> float:
+        """Signed distance (m) to the boundary of the edge sample nearest the peel.
+
+        At the last :meth:`step`: positive inside the peel, negative inside the pulp (what
+        a perfect medium sensor would read; the oracle of ``scripts/probe_oracle.py``).
+        """
+        return float(self._depth.max()) if self._depth is not None else math.nan
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""
@@ -192,11 +198,11 @@ class TissueModel:
         n_peel = int(in_peel.sum())
         peel_depth = float(depth[in_peel].max()) if n_peel else 0.0
         pulp_margin = float(-depth[self._mid]) if mid_medium == PULP else 0.0
-        nearest = float(depth.max())
+        self._depth = depth
         if not medium.any():  # every sample in the air
             self._force = 0.0
             self._lateral = 0.0
-            return TissueSample(_ZERO3, edge_mid, mid_medium, 0.0, 0.0, 0.0, 0.0, nearest)
+            return TissueSample(_ZERO3, edge_mid, mid_medium, 0.0, 0.0, 0.0, 0.0)
 
         G, muq, b = (w * self._table[medium, :3].sum(axis=0)).tolist()
         if self.gradient > 0.0:
@@ -227,12 +233,15 @@ class TissueModel:
         push = self._lateral + v_n * dt  # sign of the displacement decides the side
         probes = slice(K, 2 * K) if push >= 0.0 else slice(2 * K, 3 * K)
         side = media[probes]
-        k, mu_side = (w * self._table[side][:, (3, 5)].sum(axis=0)).tolist()
+        k, fy, mu_side = (w * self._table[side, 3:].sum(axis=0)).tolist()
         mu_side /= length
         # Crushing intact albedo only where the flat presses outward into it; coming back
         # toward the pulp, the sliver of albedo beside the flat yields as the pulp behind it.
-        crush = np.where((side == PEEL) & (depths[probes] <= depth), PULP, side)
-        fy = w * float(self._table[crush, 4].sum())
+        side_peel = side == PEEL
+        if side_peel.any():
+            back = side_peel & (depths[probes] <= depth)
+            if back.any():
+                fy = w * float(self._table[np.where(back, PULP, side), 4].sum())
         fy += w * self._y1_peel * float(embed.sum())
         kd = self._force + k * v_n * dt
         if abs(kd) > fy:
@@ -275,5 +284,4 @@ class TissueModel:
             pulp_margin=max(pulp_margin, 0.0),
             peel_fraction=n_peel / self.n_samples,
             lateral_offset=delta,
-            edge_depth=nearest,
         )
