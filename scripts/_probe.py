@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
 
 from edgecut.campaign import TrialSpec
-from edgecut.config import load_scenario
+from edgecut.config import Scenario, load_scenario
 from edgecut.dmp import CartesianDMP
 from edgecut.medium import MediumClassifier
 from edgecut.protocol import scenario_radial
@@ -48,12 +49,25 @@ class ImposedOffset:
         return self.offset_of(time_index) * d, p
 
 
+def world_setup(
+    config: str | None, **overrides: Any
+) -> tuple[Scenario, CuttingEnv, CartesianDMP, np.ndarray]:
+    """The scenario, its simulator, the DMP fitted to its demonstration, the centre's way."""
+    scenario = load_scenario(config, **overrides)
+    env = CuttingEnv(scenario)
+    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
+    return scenario, env, dmp, -scenario_radial(scenario)
+
+
 def probe_setup(
     classifier: str, config: str | None
 ) -> tuple[MediumClassifier, CuttingEnv, CartesianDMP, np.ndarray]:
     """The classifier, a simulator that runs every path to its end, the DMP, the centre's way."""
-    clf = MediumClassifier.load(classifier)
-    scenario = load_scenario(config, on_failure="continue")
-    env = CuttingEnv(scenario)
-    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
-    return clf, env, dmp, -scenario_radial(scenario)
+    _, env, dmp, toward = world_setup(config, on_failure="continue")
+    return MediumClassifier.load(classifier), env, dmp, toward
+
+
+@functools.cache
+def cached_world_setup(config: str | None) -> tuple[Scenario, CuttingEnv, CartesianDMP, np.ndarray]:
+    """:func:`world_setup`, built once per process (for scripts that run trials in workers)."""
+    return world_setup(config)

@@ -23,13 +23,11 @@ from collections import Counter
 from typing import Any
 
 import numpy as np
+from _probe import cached_world_setup
 from joblib import Parallel, delayed
 
-from edgecut.campaign import TrialSpec, trial_seed
-from edgecut.config import load_scenario
+from edgecut.campaign import trial_seed
 from edgecut.control import TwoPhaseSchedule
-from edgecut.dmp import CartesianDMP
-from edgecut.protocol import scenario_radial
 from edgecut.sim import CuttingEnv
 from edgecut.stats import mcnemar_exact
 from edgecut.trial import run_trial
@@ -54,10 +52,8 @@ class OracleBelief:
 
 
 def _pair(config: str | None, args: argparse.Namespace, i: int) -> tuple[str, str]:
-    scenario = load_scenario(config)
-    env = CuttingEnv(scenario)
-    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
-    schedule = TwoPhaseSchedule.paper(-scenario_radial(scenario), gain=args.gain)
+    scenario, env, dmp, toward = cached_world_setup(config)  # once per worker
+    schedule = TwoPhaseSchedule.paper(toward, gain=args.gain)
     seed = trial_seed(scenario.seed + 7919, i)
     open_loop = run_trial(env, dmp, seed=seed)
     oracle = OracleBelief(env, schedule, args.width, args.center)

@@ -210,10 +210,10 @@ class TissueModel:
             in_pulp = medium == PULP
             near = np.exp(depth[in_pulp] / self.gradient_length)
             G += w * self._G_pulp * self.gradient * float(near.sum())
-        embed = np.where(in_peel, depth, 0.0)
+        embedded = float(np.where(in_peel, depth, 0.0).sum())  # Σ_j depth_j in the peel
         if n_peel and self._muq1_peel > 0.0:
             # The flat's contact with the albedo grows with the edge's depth in it.
-            muq += w * self._muq1_peel * float(embed.sum())
+            muq += w * self._muq1_peel * embedded
         vx, vy, vz = float(velocity[0]), float(velocity[1]), float(velocity[2])
         ex, ey, ez = float(e[0]), float(e[1]), float(e[2])
         nx, ny, nz = float(n[0]), float(n[1]), float(n[2])
@@ -242,7 +242,7 @@ class TissueModel:
             back = side_peel & (depths[probes] <= depth)
             if back.any():
                 fy = w * float(self._table[np.where(back, PULP, side), 4].sum())
-        fy += w * self._y1_peel * float(embed.sum())
+        fy += w * self._y1_peel * embedded
         kd = self._force + k * v_n * dt
         if abs(kd) > fy:
             kd = math.copysign(fy, kd)
