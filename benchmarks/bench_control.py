@@ -9,7 +9,9 @@ a real ``MediumClassifier`` fitted to synthetic efforts (its cost does not depen
 data).
 
 The same full tick with the improved controller's ingredients on (``servo``: the
-integral law with its set point, the log-odds belief filter) is timed beside it.
+integral law with its set point, the log-odds belief filter) is timed beside it, and so
+is the tick of ``paper-contact`` (the paper's law on the contact-aware belief: the force on
+the tool estimated from the efforts through the arm's Jacobian at every tick).
 
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).
@@ -26,7 +28,7 @@ import time
 import numpy as np
 from _peers import mink_ik_step
 
-from edgecut.control import TwoPhaseSchedule, UncertaintyFeedback
+from edgecut.control import TwoPhaseSchedule, UncertaintyFeedback, jacobian_force_estimate
 from edgecut.medium import LogOddsFilter, MediumClassifier
 from edgecut.robot import Pose, RobotState, pr2_right_arm
 
@@ -62,6 +64,12 @@ def main() -> None:
         rate=0.005,
         setpoint=0.3,
     )
+    contact = UncertaintyFeedback(
+        clf,
+        TwoPhaseSchedule.paper([0.0, 1.0, 0.0], gain=0.01),
+        contact_gain=0.5,
+        force_estimate=jacobian_force_estimate(arm),
+    )
 
     total = args.ticks + args.warmup
     radius = 0.03
@@ -89,6 +97,9 @@ def main() -> None:
     def servo_tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(servo, i, q)
 
+    def contact_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return tick_with(contact, i, q)
+
     mink_step = mink_ik_step(arm, q0, dt)
 
     def mink_tick(i: int, q: np.ndarray) -> np.ndarray:
@@ -102,11 +113,13 @@ def main() -> None:
     for name, fn in (
         ("edgecut full tick (belief+law+IK)", tick),
         ("edgecut servo tick (+filter, integral)", servo_tick),
+        ("edgecut contact tick (+force estimate)", contact_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
         ctl.reset()
         servo.reset()
+        contact.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -123,7 +136,11 @@ def main() -> None:
         f"ratio mink IK step / edgecut full tick: median {np.median(peer) / np.median(full):.1f}x, "
         f"p99 {np.percentile(peer, 99) / np.percentile(full, 99):.1f}x"
     )
-    for name in ("edgecut full tick (belief+law+IK)", "edgecut servo tick (+filter, integral)"):
+    for name in (
+        "edgecut full tick (belief+law+IK)",
+        "edgecut servo tick (+filter, integral)",
+        "edgecut contact tick (+force estimate)",
+    ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6
         print(f"goal for {name} (median < 50 µs, p99 < 200 µs): {'met' if ok else 'not met'}")

@@ -155,6 +155,36 @@ def test_force_limit_aborts() -> None:
     assert ctl.abort_reason is not None and "25.0 N" in ctl.abort_reason
 
 
+def test_contact_aware_belief_reads_a_push_toward_the_centre_as_peel() -> None:
+    # 2 N back along d = +y (toward the centre) at 0.5 log-odds per newton: logit 0 -> 1.
+    push = np.array([0.0, 2.0, 0.0])
+    ctl = paper_controller(0.5, contact_gain=0.5, force_estimate=lambda s: push)
+    offset, p = ctl.correct(0, 0.2, state(1), NOMINAL)
+    assert p == pytest.approx(1.0 / (1.0 + math.exp(-1.0)))
+    np.testing.assert_allclose(offset, [0.0, 0.02 * (p - 0.5), 0.0], atol=1e-15)
+    # In the second half d is up: the same horizontal push no longer counts.
+    _, p2 = ctl.correct(20, 0.7, state(2), NOMINAL)
+    assert p2 == 0.5
+    # A pull the other way reads as pulp.
+    ctl.force_estimate = lambda s: -push
+    _, p3 = ctl.correct(3, 0.2, state(3), NOMINAL)
+    assert p3 == pytest.approx(1.0 / (1.0 + math.exp(1.0)))
+
+
+def test_contact_aware_belief_refusals_and_bad_force() -> None:
+    with pytest.raises(InvalidValueError, match="contact_gain=0.5 needs a force_estimate"):
+        paper_controller(0.5, contact_gain=0.5)
+    with pytest.raises(InvalidValueError, match="contact_gain"):
+        paper_controller(0.5, contact_gain=-1.0, force_estimate=lambda s: np.zeros(3))
+    ctl = paper_controller(
+        1.0, contact_gain=0.5, force_estimate=lambda s: np.array([np.nan, 0.0, 0.0])
+    )
+    offset, _ = ctl.correct(0, 0.2, state(1), NOMINAL)
+    np.testing.assert_array_equal(offset, np.zeros(3))  # held, not NaN
+    assert ctl.bad_ticks == 1 and "force estimate" in ctl.events[-1]["reason"]
+    assert ctl.to_dict()["contact_gain"] == 0.5
+
+
 def test_workspace_box_holds() -> None:
     box = (NOMINAL[:3] - 0.002, NOMINAL[:3] + 0.002)
     ctl = paper_controller(1.0, workspace=box)
@@ -319,3 +349,16 @@ def test_bad_recovery_settings_are_refused_by_name(kwargs: dict, needle: str) ->
 
     with pytest.raises(InvalidValueError, match=needle):
         PathRecovery(paper_controller(), **kwargs)
+
+
+def test_jacobian_force_estimate_returns_the_force_on_the_tool() -> None:
+    from edgecut.control import jacobian_force_estimate
+    from edgecut.robot.pr2 import pr2_right_arm
+
+    arm = pr2_right_arm()
+    q = np.asarray(arm.posture, dtype=np.float64)
+    push = np.array([1.0, -3.0, 2.0])  # N, the world on the tool
+    # In equilibrium the motors balance it: tau = -J^T [F; 0].
+    tau = -arm.jacobian(q).T @ np.concatenate([push, np.zeros(3)])
+    s = RobotState(t=0.0, q=q, dq=np.zeros(7), effort=tau, tool_pose=arm.fk(q), stamp=0)
+    np.testing.assert_allclose(jacobian_force_estimate(arm)(s), push, atol=1e-9)

@@ -175,17 +175,20 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
 def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Path) -> None:
     results = json.loads((quick_run / "results.json").read_text())
     improved = results["improved"]
-    assert improved["controller"] == "servo"
+    assert improved["controller"] == "paper-contact"
     assert improved["trials"] == results["closed_loop"]["trials"]
     vs = improved["vs_paper"]
     assert vs["b"] + vs["c"] <= improved["trials"]
-    assert "Closed-loop (servo)" in (quick_run / "tables.md").read_text()
+    assert "Closed-loop (paper-contact)" in (quick_run / "tables.md").read_text()
 
 
 def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
-    assert "The controller &#x27;servo&#x27;" in page or "The controller 'servo'" in page
+    assert (
+        "The controller &#x27;paper-contact&#x27;" in page
+        or "The controller 'paper-contact'" in page
+    )
 
 
 def test_the_command_line_lists_every_named_controller() -> None:

@@ -101,9 +101,10 @@ def reproduce(
         None,
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
-        "'none' to skip; default: the scenario's [control] controller (servo). Names: paper, "
-        "paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
-        "servo-side-normal.",
+        "'none' to skip; default: the scenario's [control] controller (paper-contact). Names: "
+        "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
+        "servo-side-normal, paper-contact, paper-contact-recover, paper-continuous-contact, "
+        "servo-contact.",
     ),
 ) -> None:
     """Run the paper's whole protocol in the simulator; write tables, figures and a report.
@@ -294,7 +295,8 @@ def run(
         "paper",
         "--controller",
         help="Controller with --classifier: paper, paper-continuous, paper-filtered, servo, "
-        "servo-half, servo-raw, servo-recover, servo-side-normal.",
+        "servo-half, servo-raw, servo-recover, servo-side-normal, paper-contact, "
+        "paper-contact-recover, paper-continuous-contact, servo-contact.",
     ),
     mode: str | None = typer.Option(
         None, "--mode", help="paper (24 segments) or continuous; default: the controller's."

@@ -39,6 +39,14 @@ Safety is always on and every intervention is recorded in :attr:`UncertaintyFeed
   ``max_bad_ticks`` such ticks in a row asks the trial to abort;
 * an external-force estimate above ``force_limit`` asks the trial to abort.
 
+**Contact-aware belief** (``contact_gain`` :math:`\beta` > 0, off in the paper): the
+classifier's log-odds plus :math:`\beta\,\hat F \cdot d(t)`, with :math:`\hat F` the
+external force on the tool estimated from the efforts (``force_estimate``). A blade
+pressed sideways against the peel is pushed back along :math:`d(t)`, toward the fruit's
+centre, and the term reads that push as peel. The classifier, trained on open-loop trials
+where the blade meets the peel edge first and never presses it sideways, reads the same
+efforts as pulp, and the paper's law then pushes harder (docs/control.md).
+
 Nothing here imports MuJoCo: the same controller runs beside a real arm.
 """
 
@@ -65,6 +73,7 @@ __all__ = [
     "UncertaintyFeedback",
     "PathRecovery",
     "Frame",
+    "jacobian_force_estimate",
 ]
 
 Frame = Literal["world", "tool"]
@@ -264,7 +273,12 @@ class UncertaintyFeedback:
         law: ``"proportional"`` (the paper's) or ``"integral"`` (the boundary servo of the
             module docstring).
         rate: ``r`` (m/s), the integral law's speed at ``p = 1``; required by it.
-        setpoint: ``p*``, the belief the integral law steers to (default 0.5), in (0, 1).
+        setpoint: ``p*``, the belief that gives no correction (default 0.5, the paper's), in
+            (0, 1): the integral law steers to it; the proportional law's offset is
+            ``2 g (p - p*)``, clamped to the gain.
+        contact_gain: ``β`` (1/N) >= 0: log-odds added per newton of estimated external
+            force along the schedule's direction (the contact-aware belief of the module
+            docstring); needs ``force_estimate``. 0, the paper's, leaves it off.
 
     Raises:
         InvalidValueError: If the classifier has no ``proba_one``, a limit is out of range,
@@ -286,6 +300,7 @@ class UncertaintyFeedback:
         law: Literal["proportional", "integral"] = "proportional",
         rate: float | None = None,
         setpoint: float = 0.5,
+        contact_gain: float = 0.0,
     ) -> None:
         self.setpoint = check_in_range(setpoint, "setpoint", 1e-6, 1.0 - 1e-6)
         if law not in ("proportional", "integral"):
@@ -337,6 +352,12 @@ class UncertaintyFeedback:
         )
         if self.force_limit is not None and force_estimate is None:
             raise InvalidValueError("force_limit needs a force_estimate function")
+        self.contact_gain = check_positive(contact_gain, "contact_gain", allow_zero=True)
+        if self.contact_gain > 0.0 and force_estimate is None:
+            raise InvalidValueError(
+                f"contact_gain={self.contact_gain!r} needs a force_estimate function, e.g. "
+                "edgecut.control.jacobian_force_estimate(arm)"
+            )
         self.force_estimate = force_estimate
         self.n_joints = int(n_joints)
         self.name = name
@@ -372,9 +393,12 @@ class UncertaintyFeedback:
             self._event(state.t, "abort", reason=self.abort_reason)
         return self._offset.copy(), self._belief
 
-    def belief(self, effort: np.ndarray, time_index: int) -> float:
-        """Pr(peel) from the classifier (through the filter when there is one)."""
+    def belief(self, effort: np.ndarray, time_index: int, contact: float = 0.0) -> float:
+        """Pr(peel) from the classifier, plus ``contact`` log-odds, through the filter if any."""
         p = float(self.classifier.proba_one(effort, time_index))
+        if contact != 0.0 and 0.0 < p < 1.0:
+            z = math.log(p / (1.0 - p)) + contact
+            p = 1.0 / (1.0 + math.exp(-z)) if z >= 0.0 else math.exp(z) / (1.0 + math.exp(z))
         if self.belief_filter is not None:
             p = float(self.belief_filter.update(p))
         return p
@@ -402,9 +426,15 @@ class UncertaintyFeedback:
         if self._last_stamp is not None and state.stamp == self._last_stamp:
             return self._bad(state, f"stale effort (stamp {state.stamp} seen twice)")
         self._last_stamp = state.stamp
-        if self.force_limit is not None and self.force_estimate is not None:
+        force = None
+        if self.force_estimate is not None and (
+            self.force_limit is not None or self.contact_gain > 0.0
+        ):
             force = np.asarray(self.force_estimate(state), dtype=np.float64)
-            fmag = float(np.linalg.norm(force)) if np.all(np.isfinite(force)) else math.inf
+            if force.shape != (3,) or not np.all(np.isfinite(force)):
+                return self._bad(state, f"unusable force estimate {force.tolist()}")
+        if self.force_limit is not None and force is not None:
+            fmag = float(np.linalg.norm(force))
             if fmag > self.force_limit and self.abort_reason is None:
                 self.abort_reason = (
                     f"external force estimate {fmag:.1f} N above force_limit "
@@ -412,8 +442,15 @@ class UncertaintyFeedback:
                 )
                 self._event(state.t, "abort", reason=self.abort_reason)
                 return self._offset.copy(), self._belief
+        rot = None
+        if self.schedule.frame == "tool":
+            rot = state.tool_pose.matrix
+        d = self.schedule.direction(float(phase), rot)
+        contact = 0.0
+        if self.contact_gain > 0.0 and force is not None:
+            contact = self.contact_gain * float(force @ d)
         try:
-            p = self.belief(effort, int(time_index))
+            p = self.belief(effort, int(time_index), contact)
         except InvalidValueError as exc:
             return self._bad(state, f"classifier refused the input: {exc}")
         if not math.isfinite(p):
@@ -424,12 +461,9 @@ class UncertaintyFeedback:
             p = min(max(p, 0.0), 1.0)
             clamped = True
         gain = self.schedule.gain
-        rot = None
-        if self.schedule.frame == "tool":
-            rot = state.tool_pose.matrix
-        d = self.schedule.direction(float(phase), rot)
         if self.law == "proportional":
-            offset = (2.0 * gain * (p - 0.5)) * d  # |offset| <= gain since p is in [0, 1]
+            # |offset| <= gain: for the paper's set point 0.5 since p is in [0, 1], else clamped.
+            offset = min(max(2.0 * gain * (p - self.setpoint), -gain), gain) * d
         else:
             t = float(state.t)
             dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
@@ -462,6 +496,7 @@ class UncertaintyFeedback:
             "law": self.law,
             "rate": self.rate,
             "setpoint": self.setpoint,
+            "contact_gain": self.contact_gain,
         }
 
 
@@ -582,15 +617,17 @@ class PathRecovery:
 
 
 def jacobian_force_estimate(arm: Any) -> Callable[[RobotState], np.ndarray]:
-    """External force on the tool from the efforts: ``F = (J Jᵀ)⁻¹ J τ`` (linear part, N).
+    """External force on the tool from the efforts: ``F = -(J Jᵀ)⁻¹ J τ`` (linear part, N).
 
-    With the arm counterbalanced and moving slowly, the efforts are mostly ``Jᵀ F``; this
-    inverts that map in the least-squares sense. ``arm`` is an :class:`edgecut.robot.ArmModel`.
+    With the arm counterbalanced and moving slowly, the motors' efforts balance the force the
+    world exerts on the tool, ``τ ≈ -Jᵀ F``; this inverts that map in the least-squares
+    sense and returns ``F``, the force *on* the tool (a blade pressed against a wall reads
+    the wall's push). ``arm`` is an :class:`edgecut.robot.ArmModel`.
     """
 
     def estimate(state: RobotState) -> np.ndarray:
         jac = arm.jacobian(state.q)
         wrench, *_ = np.linalg.lstsq(jac.T, np.asarray(state.effort), rcond=None)
-        return np.asarray(wrench[:3])
+        return -np.asarray(wrench[:3])
 
     return estimate

@@ -29,7 +29,7 @@ from collections import Counter
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -42,12 +42,16 @@ from edgecut.control import (
     SideNormalSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
+    jacobian_force_estimate,
 )
 from edgecut.exceptions import InvalidValueError, UnknownNameError
 from edgecut.medium import MediumClassifier, SnapshotDataset, paper_protocol
 from edgecut.medium.filters import LogOddsFilter
 from edgecut.stats import mcnemar_exact, wilson_interval
 from edgecut.trial import Mode, TrialRecord
+
+if TYPE_CHECKING:
+    from edgecut.robot import ArmModel
 
 __all__ = [
     "ProtocolSizes",
@@ -115,9 +119,12 @@ class ControllerSpec:
         direction: ``"paper"`` (toward the centre, then up) or ``"side_normal"``.
         recovery: Wrap it in :class:`~edgecut.control.PathRecovery` (back the path off when
             the belief stays 0.35 above the set point for 0.2 s; two tries, 1 mm each).
-        setpoint: The integral law's target belief: ``"half"`` (0.5, the paper's premise)
+        setpoint: The belief that gives no correction: ``"half"`` (0.5, the paper's premise)
             or ``"pulp_belief"`` (the classifier's median belief on successful training
             trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`).
+        contact_gain: Log-odds per newton of estimated external force along the correction's
+            direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
+            0 leaves it off.
     """
 
     name: str
@@ -127,8 +134,9 @@ class ControllerSpec:
     rate: float | None = None
     filter_time_constant: float | None = None
     direction: Literal["paper", "side_normal"] = "paper"
-    setpoint: Literal["half", "pulp_belief"] = "pulp_belief"
+    setpoint: Literal["half", "pulp_belief"] = "half"
     recovery: bool = False
+    contact_gain: float = 0.0
 
 
 CONTROLLERS: dict[str, ControllerSpec] = {
@@ -159,6 +167,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             mode="continuous",
             law="integral",
             rate=0.005,
+            setpoint="pulp_belief",
         ),
         ControllerSpec(
             "servo",
@@ -167,6 +176,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             law="integral",
             rate=0.005,
             filter_time_constant=0.2,
+            setpoint="pulp_belief",
         ),
         ControllerSpec(
             "servo-recover",
@@ -176,6 +186,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             rate=0.005,
             filter_time_constant=0.2,
             recovery=True,
+            setpoint="pulp_belief",
         ),
         ControllerSpec(
             "servo-side-normal",
@@ -185,10 +196,47 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             rate=0.005,
             filter_time_constant=0.2,
             direction="side_normal",
+            setpoint="pulp_belief",
+        ),
+        ControllerSpec(
+            "paper-contact",
+            "the paper's law, one correction per segment, on the contact-aware belief "
+            "(0.5 log-odds per newton of estimated force along the correction)",
+            contact_gain=0.5,
+        ),
+        ControllerSpec(
+            "paper-contact-recover",
+            "paper-contact, backing the path off and re-entering 1 mm further in when caught",
+            contact_gain=0.5,
+            recovery=True,
+        ),
+        ControllerSpec(
+            "paper-continuous-contact",
+            "the paper's law at every tick on the contact-aware belief",
+            mode="continuous",
+            contact_gain=0.5,
+        ),
+        ControllerSpec(
+            "servo-contact",
+            "the servo on the contact-aware belief",
+            mode="continuous",
+            law="integral",
+            rate=0.005,
+            filter_time_constant=0.2,
+            setpoint="pulp_belief",
+            contact_gain=0.5,
         ),
     )
 }
 """The controllers :func:`make_controller` builds, by name."""
+
+
+@functools.cache
+def _pr2_arm() -> ArmModel:
+    """The PR2 right arm's model, built once per process (the default robot's arm)."""
+    from edgecut.robot.pr2 import pr2_right_arm
+
+    return pr2_right_arm()
 
 
 def controller_spec(name: str) -> ControllerSpec:
@@ -210,6 +258,7 @@ def make_controller(
     gain: float = 0.01,
     switch: float = 0.5,
     control_dt: float = 0.01,
+    arm: ArmModel | None = None,
 ) -> UncertaintyFeedback | PathRecovery:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
@@ -223,6 +272,8 @@ def make_controller(
         gain: Gain ``g`` (m).
         switch: Path phase of the switch from the first to the second direction.
         control_dt: Control period (s), the filter's step in continuous mode.
+        arm: The arm whose Jacobian turns efforts into a force estimate, for controllers
+            with a contact-aware belief; ``None`` for the PR2 right arm.
     """
     spec = controller_spec(name)
     model = MediumClassifier.from_dict(classifier)
@@ -236,7 +287,7 @@ def make_controller(
         step = control_dt if spec.mode == "continuous" else 1.0
         belief_filter = LogOddsFilter(spec.filter_time_constant / step)
     setpoint = 0.5
-    if spec.law == "integral" and spec.setpoint == "pulp_belief":
+    if spec.setpoint == "pulp_belief":
         if model.pulp_belief_ is None:
             raise InvalidValueError(
                 f"controller {name!r} steers to the classifier's pulp_belief, which this "
@@ -251,6 +302,12 @@ def make_controller(
         law=spec.law,
         rate=spec.rate,
         setpoint=setpoint,
+        contact_gain=spec.contact_gain,
+        force_estimate=(
+            jacobian_force_estimate(arm if arm is not None else _pr2_arm())
+            if spec.contact_gain > 0.0
+            else None
+        ),
     )
     if spec.recovery:
         return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
@@ -359,7 +416,7 @@ def reproduce(
         improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
             fresh fruits (a third row of Table II, compared by McNemar's exact test);
             ``"none"`` runs the paper's only; ``None`` takes the scenario's
-            ``[control] controller`` (``"servo"`` unless the file says otherwise).
+            ``[control] controller`` (``"paper-contact"`` unless the file says otherwise).
         ablation: With ``paired``, run every controller of :data:`CONTROLLERS` on the
             paired fruits (the report's paired table becomes the ablation table).
         resume: Reuse trials already in the stores (same configuration only).
