@@ -142,11 +142,12 @@ class TissueModel:
                 for p in props
             ]
         )
+        self._rows = self._table.tolist()  # the same constants as Python floats (hot path)
         self._y1_peel = float(fruit.peel.yield_per_depth)
         self._muq1_peel = float(fruit.peel.friction * fruit.peel.clamping_per_depth)
         self._force = 0.0
         self._lateral = 0.0
-        self._depth: np.ndarray | None = None
+        self._depth: list[float] | None = None
         self._mid = self.n_samples // 2
         self._spread_col = self._spread[:, None].copy()
 
@@ -157,7 +158,7 @@ class TissueModel:
         At the last :meth:`step`: positive inside the peel, negative inside the pulp (what
         a perfect medium sensor would read; the oracle of ``scripts/probe_oracle.py``).
         """
-        return float(self._depth.max()) if self._depth is not None else math.nan
+        return max(self._depth) if self._depth is not None else math.nan
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""
@@ -190,27 +191,45 @@ class TissueModel:
         h = self.side_probe * n
         # One geometry query: the edge samples, then the probes beside the +n and -n flats.
         pts = np.concatenate((edge_mid + along, edge_mid + h + along, edge_mid - h + along))
-        media, depths = fruit._locate(pts)
+        media_arr, depths_arr = fruit._locate(pts)
+        # Per-sample sums over K (a handful of) samples in Python floats, in the order numpy
+        # would add them: the same bits, without the per-call cost of small numpy reductions.
+        media: list[int] = media_arr.tolist()
+        depths: list[float] = depths_arr.tolist()
         medium, depth = media[:K], depths[:K]
+        rows = self._rows
         w = length / K
-        mid_medium = int(medium[self._mid])
-        in_peel = medium == PEEL
-        n_peel = int(in_peel.sum())
-        peel_depth = float(depth[in_peel].max()) if n_peel else 0.0
-        pulp_margin = float(-depth[self._mid]) if mid_medium == PULP else 0.0
+        mid_medium = medium[self._mid]
+        n_peel = 0
+        peel_depth = 0.0
+        embedded = 0.0  # Σ_j depth_j in the peel
+        g_sum = muq_sum = b_sum = 0.0
+        any_pulp = False
+        for m, dj in zip(medium, depth, strict=True):
+            row = rows[m]
+            g_sum += row[0]
+            muq_sum += row[1]
+            b_sum += row[2]
+            if m == PEEL:
+                peel_depth = dj if n_peel == 0 else max(peel_depth, dj)
+                n_peel += 1
+                embedded += dj
+            else:
+                embedded += 0.0
+                if m == PULP:
+                    any_pulp = True
+        pulp_margin = -depth[self._mid] if mid_medium == PULP else 0.0
         self._depth = depth
-        if not medium.any():  # every sample in the air
+        if n_peel == 0 and not any_pulp:  # every sample in the air
             self._force = 0.0
             self._lateral = 0.0
             return TissueSample(_ZERO3, edge_mid, mid_medium, 0.0, 0.0, 0.0, 0.0)
 
-        G, muq, b = (w * self._table[medium, :3].sum(axis=0)).tolist()
-        if self.gradient > 0.0:
+        G, muq, b = w * g_sum, w * muq_sum, w * b_sum
+        if self.gradient > 0.0 and any_pulp:
             # Pulp toughens toward the boundary (vesicles attached to the membrane and albedo).
-            in_pulp = medium == PULP
-            near = np.exp(depth[in_pulp] / self.gradient_length)
+            near = np.exp(depths_arr[:K][media_arr[:K] == PULP] / self.gradient_length)
             G += w * self._G_pulp * self.gradient * float(near.sum())
-        embedded = float(np.where(in_peel, depth, 0.0).sum())  # Σ_j depth_j in the peel
         if n_peel and self._muq1_peel > 0.0:
             # The flat's contact with the albedo grows with the edge's depth in it.
             muq += w * self._muq1_peel * embedded
@@ -231,17 +250,30 @@ class TissueModel:
         # Incremental form dF = k dδ: the force stays continuous when the medium beside the
         # flat changes (a blade that reaches the peel starts compressing it from zero).
         push = self._lateral + v_n * dt  # sign of the displacement decides the side
-        probes = slice(K, 2 * K) if push >= 0.0 else slice(2 * K, 3 * K)
-        side = media[probes]
-        k, fy, mu_side = (w * self._table[side, 3:].sum(axis=0)).tolist()
+        lo = K if push >= 0.0 else 2 * K
+        side = media[lo : lo + K]
+        side_depth = depths[lo : lo + K]
+        k = fy = mu_side = 0.0
+        side_peel = False
+        for m in side:
+            row = rows[m]
+            k += row[3]
+            fy += row[4]
+            mu_side += row[5]
+            side_peel = side_peel or m == PEEL
+        k, fy, mu_side = w * k, w * fy, w * mu_side
         mu_side /= length
         # Crushing intact albedo only where the flat presses outward into it; coming back
         # toward the pulp, the sliver of albedo beside the flat yields as the pulp behind it.
-        side_peel = side == PEEL
-        if side_peel.any():
-            back = side_peel & (depths[probes] <= depth)
-            if back.any():
-                fy = w * float(self._table[np.where(back, PULP, side), 4].sum())
+        if side_peel:
+            back = [
+                m == PEEL and sd <= dj for m, sd, dj in zip(side, side_depth, depth, strict=True)
+            ]
+            if any(back):
+                y_sum = 0.0
+                for m, bk in zip(side, back, strict=True):
+                    y_sum += rows[PULP if bk else m][4]
+                fy = w * y_sum
         fy += w * self._y1_peel * embedded
         kd = self._force + k * v_n * dt
         if abs(kd) > fy:
