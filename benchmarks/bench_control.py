@@ -68,7 +68,7 @@ def main() -> None:
         clf,
         TwoPhaseSchedule.paper([0.0, 1.0, 0.0], gain=0.01),
         contact_gain=0.5,
-        force_estimate=jacobian_force_estimate(arm),
+        force_estimate=jacobian_force_estimate(pr2_right_arm()),  # its own model, as in a trial
     )
 
     total = args.ticks + args.warmup

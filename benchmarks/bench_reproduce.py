@@ -34,10 +34,11 @@ def main() -> None:
             )
             wall = time.perf_counter() - t0
         walls.append(wall)
-        stages = result.results["stages_s"]
-        trials = sum(result.results[s]["trials"] for s in ("nominal", "dataset", "closed_loop"))
+        stage_s = result.results["stages_s"]
+        stages = ("nominal", "dataset", "closed_loop", "improved")
+        trials = sum(result.results[s]["trials"] for s in stages if s in result.results)
         print(f"run {k + 1}: {trials} trials, {args.workers} workers, wall {wall:.1f} s")
-        for name, seconds in stages.items():
+        for name, seconds in stage_s.items():
             print(f"  {name:<12} {seconds:6.2f} s")
     walls.sort()
     median = walls[len(walls) // 2]

@@ -161,8 +161,9 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
         inner = getattr(ctl, "inner", ctl)
         assert ctl.name == name and inner.law == spec.law
         assert hasattr(ctl, "path_rate") == spec.recovery
-        if spec.law == "integral" and spec.setpoint == "pulp_belief":
-            assert inner.setpoint == model.pulp_belief_
+        assert inner.setpoint == (model.pulp_belief_ if spec.setpoint == "pulp_belief" else 0.5)
+        assert inner.contact_gain == spec.contact_gain
+        assert (inner.force_estimate is not None) == (spec.contact_gain > 0.0)
     with pytest.raises(UnknownNameError, match="servo-side-normal"):
         make_controller("servo2", model.to_dict(), [0.0, 1.0, 0.0])
     old = model.to_dict()

@@ -59,6 +59,7 @@ from typing import Any, Literal, Protocol
 
 import numpy as np
 import numpy.typing as npt
+from scipy.linalg.lapack import dposv
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
@@ -431,10 +432,10 @@ class UncertaintyFeedback:
             self.force_limit is not None or self.contact_gain > 0.0
         ):
             force = np.asarray(self.force_estimate(state), dtype=np.float64)
-            if force.shape != (3,) or not np.all(np.isfinite(force)):
+            if force.shape != (3,) or not math.isfinite(float(force.sum())):
                 return self._bad(state, f"unusable force estimate {force.tolist()}")
         if self.force_limit is not None and force is not None:
-            fmag = float(np.linalg.norm(force))
+            fmag = math.sqrt(float(force @ force))
             if fmag > self.force_limit and self.abort_reason is None:
                 self.abort_reason = (
                     f"external force estimate {fmag:.1f} N above force_limit "
@@ -627,7 +628,12 @@ def jacobian_force_estimate(arm: Any) -> Callable[[RobotState], np.ndarray]:
 
     def estimate(state: RobotState) -> np.ndarray:
         jac = arm.jacobian(state.q)
-        wrench, *_ = np.linalg.lstsq(jac.T, np.asarray(state.effort), rcond=None)
+        tau = np.asarray(state.effort, dtype=np.float64)
+        # The normal equations by LAPACK's Cholesky solver (a microsecond, against 18 for
+        # an SVD); a singular posture (info != 0) falls back to the least-squares solution.
+        _, wrench, info = dposv(jac @ jac.T, jac @ tau)
+        if info != 0:
+            wrench = np.linalg.lstsq(jac.T, tau, rcond=None)[0]
         return -np.asarray(wrench[:3])
 
     return estimate
