@@ -196,7 +196,9 @@ def test_the_command_line_lists_every_named_controller() -> None:
     from edgecut.protocol import CONTROLLERS
 
     for command in ("run", "reproduce"):
-        text = " ".join(RUNNER.invoke(app, [command, "--help"], terminal_width=200).output.split())
+        # Wide enough that rich does not split a long name at its hyphens.
+        out = RUNNER.invoke(app, [command, "--help"], env={"COLUMNS": "200"}).output
+        text = " ".join(out.split())
         for name in CONTROLLERS:
             assert name in text, (command, name)
 

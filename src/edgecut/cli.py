@@ -101,7 +101,7 @@ def reproduce(
         None,
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
-        "'none' to skip; default: the scenario's [control] controller (paper-contact). Names: "
+        "'none' to skip; default: the scenario's \\[control] controller (paper-contact). Names: "
         "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
         "servo-side-normal, paper-contact, paper-contact-recover, paper-continuous-contact, "
         "servo-contact.",
