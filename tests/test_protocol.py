@@ -252,3 +252,17 @@ def test_the_scenarios_control_table_chooses_the_improved_controller(tmp_path: P
     )
     assert "improved" not in res.results
     assert "improved" not in res.records
+
+
+def test_the_default_arm_of_the_force_estimate_is_one_per_thread() -> None:
+    import threading
+
+    from edgecut.protocol import _pr2_arm
+
+    here = _pr2_arm()
+    assert _pr2_arm() is here
+    other: list[object] = []
+    t = threading.Thread(target=lambda: other.append(_pr2_arm()))
+    t.start()
+    t.join()
+    assert other and other[0] is not here

@@ -24,6 +24,7 @@ from __future__ import annotations
 import functools
 import json
 import math
+import threading
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -231,12 +232,22 @@ CONTROLLERS: dict[str, ControllerSpec] = {
 """The controllers :func:`make_controller` builds, by name."""
 
 
-@functools.cache
-def _pr2_arm() -> ArmModel:
-    """The PR2 right arm's model, built once per process (the default robot's arm)."""
-    from edgecut.robot.pr2 import pr2_right_arm
+_ARMS = threading.local()
 
-    return pr2_right_arm()
+
+def _pr2_arm() -> ArmModel:
+    """The PR2 right arm's model (the default robot's arm), built once per thread.
+
+    Per thread, not per process: an :class:`~edgecut.robot.ArmModel` computes its Jacobian in
+    its own ``MjData``, which two threads' controllers must not share (Dask workers run
+    trials in threads).
+    """
+    arm = getattr(_ARMS, "pr2", None)
+    if arm is None:
+        from edgecut.robot.pr2 import pr2_right_arm
+
+        arm = _ARMS.pr2 = pr2_right_arm()
+    return arm
 
 
 def controller_spec(name: str) -> ControllerSpec:
