@@ -74,6 +74,14 @@ def _scenario(config: Path | None, seed: int | None = None) -> Any:
 
 
 CONFIG = typer.Option(None, "--config", "-c", help="Scenario TOML (default: configs/paper.toml).")
+_CONTROLLER_NAMES = (
+    "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
+    "servo-side-normal, paper-contact, paper-contact-recover, paper-continuous-contact, "
+    "servo-contact"
+)
+"""The names of edgecut.protocol.CONTROLLERS for --help, without importing the protocol at
+startup (tests/test_protocol.py checks the two agree)."""
+
 SEED = typer.Option(None, "--seed", help="Campaign seed (default: the scenario's).")
 WORKERS = typer.Option(1, "--workers", "-j", min=1, help="Local worker processes.")
 
@@ -101,10 +109,8 @@ def reproduce(
         None,
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
-        "'none' to skip; default: the scenario's \\[control] controller (paper-contact). Names: "
-        "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
-        "servo-side-normal, paper-contact, paper-contact-recover, paper-continuous-contact, "
-        "servo-contact.",
+        "'none' to skip; default: the scenario's \\[control] controller (paper-contact). "
+        f"Names: {_CONTROLLER_NAMES}.",
     ),
 ) -> None:
     """Run the paper's whole protocol in the simulator; write tables, figures and a report.
@@ -294,9 +300,7 @@ def run(
     controller: str = typer.Option(
         "paper",
         "--controller",
-        help="Controller with --classifier: paper, paper-continuous, paper-filtered, servo, "
-        "servo-half, servo-raw, servo-recover, servo-side-normal, paper-contact, "
-        "paper-contact-recover, paper-continuous-contact, servo-contact.",
+        help=f"Controller with --classifier: {_CONTROLLER_NAMES}.",
     ),
     mode: str | None = typer.Option(
         None, "--mode", help="paper (24 segments) or continuous; default: the controller's."

@@ -63,6 +63,7 @@ from scipy.linalg.lapack import dposv
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
+from edgecut.medium.filters import _logit, _sigmoid
 from edgecut.robot.base import RobotState
 
 __all__ = [
@@ -398,8 +399,7 @@ class UncertaintyFeedback:
         """Pr(peel) from the classifier, plus ``contact`` log-odds, through the filter if any."""
         p = float(self.classifier.proba_one(effort, time_index))
         if contact != 0.0 and 0.0 < p < 1.0:
-            z = math.log(p / (1.0 - p)) + contact
-            p = 1.0 / (1.0 + math.exp(-z)) if z >= 0.0 else math.exp(z) / (1.0 + math.exp(z))
+            p = _sigmoid(_logit(p) + contact)
         if self.belief_filter is not None:
             p = float(self.belief_filter.update(p))
         return p

@@ -214,10 +214,8 @@ class TissueModel:
                 peel_depth = dj if n_peel == 0 else max(peel_depth, dj)
                 n_peel += 1
                 embedded += dj
-            else:
-                embedded += 0.0
-                if m == PULP:
-                    any_pulp = True
+            elif m == PULP:
+                any_pulp = True
         pulp_margin = -depth[self._mid] if mid_medium == PULP else 0.0
         self._depth = depth
         if n_peel == 0 and not any_pulp:  # every sample in the air
