@@ -97,6 +97,7 @@ def main() -> None:
             classifier,
             toward,
             control_dt=scenario.physics.control_dt,
+            center=list(scenario.fruit.center),
         )
         runs[spec.name] = run_campaign(
             TrialSpec(
@@ -123,6 +124,7 @@ def main() -> None:
             res.model.to_dict(),
             toward,
             control_dt=scenario.physics.control_dt,
+            center=list(scenario.fruit.center),
         )
         runs["servo+residual"] = run_campaign(
             TrialSpec(

@@ -9,6 +9,7 @@ from hypothesis import strategies as st
 
 from edgecut.control import (
     ConstantSchedule,
+    RadialSchedule,
     SideNormalSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
@@ -89,6 +90,54 @@ def test_tool_frame_schedule_rotates_with_the_tool() -> None:
     np.testing.assert_allclose(s.direction(0.5, rot), [-1.0, 0.0, 0.0])
     with pytest.raises(InvalidValueError, match="tool_rotation"):
         s.direction(0.5)
+
+
+def test_radial_schedule_points_from_the_tool_point_to_the_centre() -> None:
+    # A tool point 8 mm below and 50 mm along x of the tool origin, the tool yawed 90 deg.
+    s = RadialSchedule(center=[0.0, 0.0, 0.0], gain=0.01, tool_point=[0.05, 0.0, -0.008])
+    yaw = Pose.from_array([0.0, -0.05, 0.0, math.sqrt(0.5), 0.0, 0.0, math.sqrt(0.5)])
+    point = yaw.position + yaw.matrix @ s.tool_point  # (0, 0, -0.008)
+    np.testing.assert_allclose(point, [0.0, 0.0, -0.008], atol=1e-15)
+    np.testing.assert_allclose(s.direction(0.3, tool_pose=yaw), [0.0, 0.0, 1.0], atol=1e-12)
+    # The direction follows the pose, whatever the phase.
+    side = Pose.from_array([0.03, 0.0, 0.008, 1.0, 0.0, 0.0, 0.0])  # point at (0.08, 0, 0)
+    np.testing.assert_allclose(s.direction(0.9, tool_pose=side), [-1.0, 0.0, 0.0], atol=1e-12)
+    assert s.to_dict()["center"] == [0.0, 0.0, 0.0] and s.needs_pose
+
+
+def test_radial_schedule_refuses_a_missing_pose_or_a_point_at_the_centre() -> None:
+    s = RadialSchedule(center=[0.1, 0.0, 0.0])
+    with pytest.raises(InvalidValueError, match="tool_pose"):
+        s.direction(0.5)
+    with pytest.raises(InvalidValueError, match="undefined"):
+        s.direction(0.5, tool_pose=Pose.from_array([0.1, 0, 0, 1, 0, 0, 0]))
+    with pytest.raises(InvalidValueError, match="center"):
+        RadialSchedule(center=[0.0, math.nan, 0.0])
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    st.lists(st.floats(-0.2, 0.2), min_size=3, max_size=3),
+    st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
+        lambda q: sum(v * v for v in q) > 1e-2
+    ),
+    st.floats(0.0, 1.0),
+)
+def test_radial_correction_moves_the_tool_point_straight_toward_the_centre(
+    position: list[float], quat: list[float], p: float
+) -> None:
+    center = np.array([0.3, 0.1, -0.2])
+    q = np.array(quat) / np.linalg.norm(quat)
+    nominal = np.concatenate([position, q])
+    sched = RadialSchedule(center, gain=0.01, tool_point=[0.06, 0.0, -0.008])
+    ctl = UncertaintyFeedback(FixedBelief(p), sched)  # type: ignore[arg-type]
+    offset, _ = ctl.correct(2, 0.4, state(1), nominal)
+    pose = Pose.from_array(nominal)
+    toward = center - (pose.position + pose.matrix @ sched.tool_point)
+    toward /= np.linalg.norm(toward)
+    # Along the direction to the centre, signed by the belief, and never past the gain.
+    np.testing.assert_allclose(offset, 0.02 * (p - 0.5) * toward, atol=1e-12)
+    assert np.linalg.norm(offset) <= 0.01 + 1e-12
 
 
 @pytest.mark.parametrize(

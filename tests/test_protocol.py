@@ -150,15 +150,18 @@ def test_demo_fit_dmp_and_run_from_the_command_line(tmp_path: Path) -> None:
 def test_every_named_controller_builds_and_unknown_names_list_the_known(
     quick_run: Path,
 ) -> None:
+    from edgecut.control import RadialSchedule
     from edgecut.exceptions import UnknownNameError
     from edgecut.medium import MediumClassifier
     from edgecut.protocol import CONTROLLERS, make_controller
 
     model = MediumClassifier.load(quick_run / "classifier.json")
     assert model.pulp_belief_ is not None and 0.0 < model.pulp_belief_ < 1.0
+    center = [0.68, -0.06, -0.28]
     for name, spec in CONTROLLERS.items():
-        ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0])
+        ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0], center=center)
         inner = getattr(ctl, "inner", ctl)
+        assert isinstance(inner.schedule, RadialSchedule) == (spec.direction == "radial")
         assert ctl.name == name and inner.law == spec.law
         assert hasattr(ctl, "path_rate") == spec.recovery
         assert inner.setpoint == (model.pulp_belief_ if spec.setpoint == "pulp_belief" else 0.5)
@@ -171,24 +174,26 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
     with pytest.raises(InvalidValueError, match="pulp_belief"):
         make_controller("servo", old, [0.0, 1.0, 0.0])
     assert make_controller("paper", old, [0.0, 1.0, 0.0]).law == "proportional"
+    with pytest.raises(InvalidValueError, match="center="):
+        make_controller("paper-contact-radial", model.to_dict(), [0.0, 1.0, 0.0])
 
 
 def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Path) -> None:
     results = json.loads((quick_run / "results.json").read_text())
     improved = results["improved"]
-    assert improved["controller"] == "paper-contact"
+    assert improved["controller"] == "paper-contact-radial-recover"
     assert improved["trials"] == results["closed_loop"]["trials"]
     vs = improved["vs_paper"]
     assert vs["b"] + vs["c"] <= improved["trials"]
-    assert "Closed-loop (paper-contact)" in (quick_run / "tables.md").read_text()
+    assert "Closed-loop (paper-contact-radial-recover)" in (quick_run / "tables.md").read_text()
 
 
 def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
     assert (
-        "The controller &#x27;paper-contact&#x27;" in page
-        or "The controller 'paper-contact'" in page
+        "The controller &#x27;paper-contact-radial-recover&#x27;" in page
+        or "The controller 'paper-contact-radial-recover'" in page
     )
 
 

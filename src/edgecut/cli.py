@@ -76,8 +76,8 @@ def _scenario(config: Path | None, seed: int | None = None) -> Any:
 CONFIG = typer.Option(None, "--config", "-c", help="Scenario TOML (default: configs/paper.toml).")
 _CONTROLLER_NAMES = (
     "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
-    "servo-side-normal, paper-contact, paper-contact-recover, paper-continuous-contact, "
-    "servo-contact"
+    "servo-side-normal, paper-contact, paper-contact-recover, paper-contact-radial, "
+    "paper-contact-radial-recover, paper-continuous-contact, servo-contact"
 )
 """The names of edgecut.protocol.CONTROLLERS for --help, without importing the protocol at
 startup (tests/test_protocol.py checks the two agree)."""
@@ -109,7 +109,8 @@ def reproduce(
         None,
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
-        "'none' to skip; default: the scenario's \\[control] controller (paper-contact). "
+        "'none' to skip; default: the scenario's \\[control] controller "
+        "(paper-contact-radial-recover). "
         f"Names: {_CONTROLLER_NAMES}.",
     ),
 ) -> None:
@@ -331,6 +332,7 @@ def run(
             model.to_dict(),
             (-scenario_radial(scenario)).tolist(),
             control_dt=scenario.physics.control_dt,
+            center=list(scenario.fruit.center),
         )
     rec = run_trial(env, nominal, ctl, seed=seed, mode=mode or cspec.mode)  # type: ignore[arg-type]
     typer.echo(f"seed {seed}: {rec.outcome} at {rec.outcome_time:.2f} s: {rec.reason}")

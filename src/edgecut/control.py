@@ -64,7 +64,7 @@ from scipy.linalg.lapack import dposv
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium.filters import _logit, _sigmoid
-from edgecut.robot.base import RobotState
+from edgecut.robot.base import Pose, RobotState
 
 __all__ = [
     "BeliefModel",
@@ -72,6 +72,7 @@ __all__ = [
     "TwoPhaseSchedule",
     "ConstantSchedule",
     "SideNormalSchedule",
+    "RadialSchedule",
     "UncertaintyFeedback",
     "PathRecovery",
     "Frame",
@@ -132,12 +133,21 @@ class GainSchedule(ABC):
     def local_direction(self, phase: float) -> np.ndarray:
         """Unit direction (3,) in the schedule's own frame at path phase ``phase`` in [0, 1]."""
 
-    def direction(self, phase: float, tool_rotation: np.ndarray | None = None) -> np.ndarray:
+    needs_pose: bool = False
+    """Whether :meth:`direction` needs the nominal tool pose (:class:`RadialSchedule`)."""
+
+    def direction(
+        self,
+        phase: float,
+        tool_rotation: np.ndarray | None = None,
+        tool_pose: Pose | None = None,
+    ) -> np.ndarray:
         """Unit direction (3,) in the root frame.
 
         Args:
             phase: Fraction of the nominal path done, in [0, 1].
             tool_rotation: (3, 3) tool orientation; needed when ``frame == "tool"``.
+            tool_pose: The nominal tool pose of this tick; needed when :attr:`needs_pose`.
         """
         d = self.local_direction(phase)
         if self.frame == "tool":
@@ -253,6 +263,76 @@ class SideNormalSchedule(GainSchedule):
 
     def to_dict(self) -> dict[str, Any]:  # noqa: D102
         return {**super().to_dict(), "axis": self._axis.tolist()}
+
+
+class RadialSchedule(GainSchedule):
+    """Toward a centre point from a point of the tool: the boundary normal of a round medium.
+
+    The paper corrects along two fixed axes, toward the fruit's centre in the first half of
+    the scoop and upward in the second; half-way down, where the path turns under the
+    segment, neither is normal to the peel. For a boundary that is (nearly) a sphere about
+    ``center``, the direction from the blade's edge to the centre is the boundary's inward
+    normal along the whole path: the correction moves the edge straight away from the peel,
+    wherever it is. The point is the nominal pose's ``tool_point`` (the knife's edge middle
+    for :mod:`edgecut.sim`), so the direction follows the path, not the offset.
+
+    Args:
+        center: (3,) centre of the round boundary (root frame, m): for a fruit, the centre
+            of its cut face.
+        gain: ``g`` (m).
+        tool_point: (3,) the point of the tool (tool frame, m) whose direction to the centre
+            is used; the tool frame's origin by default.
+
+    Example:
+        >>> from edgecut.robot import Pose
+        >>> s = RadialSchedule(center=[0.0, 0.0, 0.0])
+        >>> s.direction(0.5, tool_pose=Pose.from_array([0, 0, -0.05, 1, 0, 0, 0])).tolist()
+        [0.0, 0.0, 1.0]
+    """
+
+    needs_pose = True
+
+    def __init__(
+        self,
+        center: npt.ArrayLike,
+        gain: float = 0.01,
+        tool_point: npt.ArrayLike = (0.0, 0.0, 0.0),
+    ) -> None:
+        super().__init__(gain, "world")
+        self.center = as_finite_array(center, "center", shape=(3,))
+        self.tool_point = as_finite_array(tool_point, "tool_point", shape=(3,))
+
+    def local_direction(self, phase: float) -> np.ndarray:  # noqa: D102
+        raise InvalidValueError(
+            "RadialSchedule's direction depends on where the tool is: call "
+            "direction(phase, tool_pose=...) with the nominal tool pose"
+        )
+
+    def direction(  # noqa: D102
+        self,
+        phase: float,
+        tool_rotation: np.ndarray | None = None,
+        tool_pose: Pose | None = None,
+    ) -> np.ndarray:
+        if tool_pose is None:
+            self.local_direction(phase)  # raises, naming what is missing
+        assert tool_pose is not None
+        point = tool_pose.position + tool_pose.matrix @ self.tool_point
+        v = self.center - point
+        norm = math.sqrt(float(v @ v))
+        if norm < 1e-9:
+            raise InvalidValueError(
+                f"RadialSchedule: the tool point {point.tolist()} is at the centre "
+                f"{self.center.tolist()}; the direction to it is undefined"
+            )
+        return v / norm
+
+    def to_dict(self) -> dict[str, Any]:  # noqa: D102
+        return {
+            **super().to_dict(),
+            "center": self.center.tolist(),
+            "tool_point": self.tool_point.tolist(),
+        }
 
 
 class UncertaintyFeedback:
@@ -395,6 +475,12 @@ class UncertaintyFeedback:
             self._event(state.t, "abort", reason=self.abort_reason)
         return self._offset.copy(), self._belief
 
+    def _direction(self, phase: float, state: RobotState, nominal: np.ndarray) -> np.ndarray:
+        """The schedule's direction at this tick (the tool's rotation or the nominal pose)."""
+        rot = state.tool_pose.matrix if self.schedule.frame == "tool" else None
+        pose = Pose.from_array(nominal) if self.schedule.needs_pose else None
+        return self.schedule.direction(phase, rot, pose)
+
     def belief(self, effort: np.ndarray, time_index: int, contact: float = 0.0) -> float:
         """Pr(peel) from the classifier, plus ``contact`` log-odds, through the filter if any."""
         p = float(self.classifier.proba_one(effort, time_index))
@@ -443,10 +529,7 @@ class UncertaintyFeedback:
                 )
                 self._event(state.t, "abort", reason=self.abort_reason)
                 return self._offset.copy(), self._belief
-        rot = None
-        if self.schedule.frame == "tool":
-            rot = state.tool_pose.matrix
-        d = self.schedule.direction(float(phase), rot)
+        d = self._direction(float(phase), state, nominal)
         contact = 0.0
         if self.contact_gain > 0.0 and force is not None:
             contact = self.contact_gain * float(force @ d)
@@ -595,8 +678,7 @@ class PathRecovery:
                 self._high = 0.0
                 self.inner._event(t, "retreat", belief=p, attempt=self.tries)
         if self._bias > 0.0:
-            rot = state.tool_pose.matrix if self.inner.schedule.frame == "tool" else None
-            d = self.inner.schedule.direction(float(phase), rot)
+            d = self.inner._direction(float(phase), state, nominal)
             total = offset + self._bias * d
             gain = self.inner.schedule.gain
             norm = float(np.linalg.norm(total))

@@ -40,6 +40,7 @@ from edgecut.config import Scenario
 from edgecut.control import (
     GainSchedule,
     PathRecovery,
+    RadialSchedule,
     SideNormalSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
@@ -48,6 +49,7 @@ from edgecut.control import (
 from edgecut.exceptions import InvalidValueError, UnknownNameError
 from edgecut.medium import MediumClassifier, SnapshotDataset, paper_protocol
 from edgecut.medium.filters import LogOddsFilter
+from edgecut.sim.knife import PARING_KNIFE
 from edgecut.stats import mcnemar_exact, wilson_interval
 from edgecut.trial import Mode, TrialRecord
 
@@ -117,7 +119,9 @@ class ControllerSpec:
         law: ``"proportional"`` (the paper's) or ``"integral"`` (boundary servo).
         rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
-        direction: ``"paper"`` (toward the centre, then up) or ``"side_normal"``.
+        direction: ``"paper"`` (toward the centre, then up), ``"side_normal"`` or
+            ``"radial"`` (from the knife's edge toward the fruit's centre,
+            :class:`~edgecut.control.RadialSchedule`).
         recovery: Wrap it in :class:`~edgecut.control.PathRecovery` (back the path off when
             the belief stays 0.35 above the set point for 0.2 s; two tries, 1 mm each).
         setpoint: The belief that gives no correction: ``"half"`` (0.5, the paper's premise)
@@ -134,7 +138,7 @@ class ControllerSpec:
     law: Literal["proportional", "integral"] = "proportional"
     rate: float | None = None
     filter_time_constant: float | None = None
-    direction: Literal["paper", "side_normal"] = "paper"
+    direction: Literal["paper", "side_normal", "radial"] = "paper"
     setpoint: Literal["half", "pulp_belief"] = "half"
     recovery: bool = False
     contact_gain: float = 0.0
@@ -212,6 +216,21 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             recovery=True,
         ),
         ControllerSpec(
+            "paper-contact-radial",
+            "paper-contact along the boundary normal: from the knife's edge toward the "
+            "fruit's centre, instead of the paper's two axes",
+            contact_gain=0.5,
+            direction="radial",
+        ),
+        ControllerSpec(
+            "paper-contact-radial-recover",
+            "paper-contact-radial, backing the path off and re-entering 1 mm further in "
+            "when caught",
+            contact_gain=0.5,
+            direction="radial",
+            recovery=True,
+        ),
+        ControllerSpec(
             "paper-continuous-contact",
             "the paper's law at every tick on the contact-aware belief",
             mode="continuous",
@@ -270,6 +289,8 @@ def make_controller(
     switch: float = 0.5,
     control_dt: float = 0.01,
     arm: ArmModel | None = None,
+    center: Sequence[float] | None = None,
+    tool_point: Sequence[float] | None = None,
 ) -> UncertaintyFeedback | PathRecovery:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
@@ -285,12 +306,31 @@ def make_controller(
         control_dt: Control period (s), the filter's step in continuous mode.
         arm: The arm whose Jacobian turns efforts into a force estimate, for controllers
             with a contact-aware belief; ``None`` for the PR2 right arm.
+        center: (3,) centre of the fruit's cut face (root frame, m), for the controllers
+            that correct along the boundary normal (``direction="radial"``).
+        tool_point: (3,) the blade's point (tool frame, m) those controllers move away from
+            the peel; ``None`` for the middle of the paring knife's edge.
+
+    Raises:
+        UnknownNameError: If ``name`` is not a controller; the message lists those there are.
+        InvalidValueError: If a radial controller is asked for without ``center``.
     """
     spec = controller_spec(name)
     model = MediumClassifier.from_dict(classifier)
     schedule: GainSchedule
     if spec.direction == "side_normal":
         schedule = SideNormalSchedule(gain=gain)
+    elif spec.direction == "radial":
+        if center is None:
+            raise InvalidValueError(
+                f"controller {name!r} corrects toward the fruit's centre: pass center=(x, y, z) "
+                "(the scenario's fruit.center); got None"
+            )
+        schedule = RadialSchedule(
+            center,
+            gain=gain,
+            tool_point=PARING_KNIFE.edge_mid_in_tool if tool_point is None else tool_point,
+        )
     else:
         schedule = TwoPhaseSchedule.paper(toward_center, gain=gain, switch=switch)
     belief_filter = None
@@ -427,7 +467,8 @@ def reproduce(
         improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
             fresh fruits (a third row of Table II, compared by McNemar's exact test);
             ``"none"`` runs the paper's only; ``None`` takes the scenario's
-            ``[control] controller`` (``"paper-contact"`` unless the file says otherwise).
+            ``[control] controller`` (``"paper-contact-radial-recover"`` unless the file
+            says otherwise).
         ablation: With ``paired``, run every controller of :data:`CONTROLLERS` on the
             paired fruits (the report's paired table becomes the ablation table).
         resume: Reuse trials already in the stores (same configuration only).
@@ -508,6 +549,7 @@ def reproduce(
             model_json,
             toward_center,
             control_dt=scenario.physics.control_dt,
+            center=list(scenario.fruit.center),
         )
         mode = controller_spec(name).mode
         return TrialSpec(
