@@ -4,6 +4,8 @@
 - :class:`FruitSampler`, :class:`Fruit`: the half grapefruit drawn per trial.
 - :class:`TissueModel`: the force law of the fruit on the blade (pure numpy).
 - :func:`scripted_demonstration`, :func:`load_demonstration_csv`: demonstrations.
+- :mod:`edgecut.sim.bound`: the fruits no correction within the gain can save (an upper
+  bound on any controller's success).
 """
 
 from __future__ import annotations

@@ -160,6 +160,16 @@ class TissueModel:
         """
         return max(self._depth) if self._depth is not None else math.nan
 
+    def edge_depths(self, edge_mid: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """Signed depth (m) of the ``K`` edge samples :meth:`step` uses (middle: ``K // 2``).
+
+        For an edge whose middle is at ``edge_mid`` along the unit vector ``e``: positive in
+        the peel, negative in the pulp. Pure geometry; the lateral element is not touched.
+        """
+        length = min(self.fruit.edge_length(edge_mid), self.blade_length)
+        pts = np.asarray(edge_mid, dtype=np.float64) + self._spread_col * length * np.asarray(e)
+        return self.fruit._locate(pts)[1]
+
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""
         self._force = 0.0
