@@ -15,7 +15,12 @@ from pathlib import Path
 
 import numpy as np
 
-from edgecut.control import ConstantSchedule, SideNormalSchedule, TwoPhaseSchedule
+from edgecut.control import (
+    ConstantSchedule,
+    RadialSchedule,
+    SideNormalSchedule,
+    TwoPhaseSchedule,
+)
 from edgecut.figures import plot_gain_schedules
 from edgecut.robot import Pose
 from edgecut.sim import CuttingEnv
@@ -33,6 +38,9 @@ def main() -> None:
         "paper: centre, then up": TwoPhaseSchedule.paper(toward_center, gain=0.01),
         "constant: toward the centre": ConstantSchedule(toward_center, gain=0.01),
         "knife's side normal": SideNormalSchedule(gain=0.01),
+        "radial: edge to the centre": RadialSchedule(
+            fruit.center, gain=0.01, tool_point=env.knife.edge_mid_in_tool
+        ),
     }
     fig = plot_gain_schedules(
         schedules, demo.edge, rotations, center=fruit.center, radial=fruit.radial

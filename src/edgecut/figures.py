@@ -26,6 +26,7 @@ from edgecut._validation import as_array, describe
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium import MediumClassifier, Metrics, Reliability, SnapshotDataset
 from edgecut.medium.features import MEDIUM_NAMES
+from edgecut.robot import Pose
 
 __all__ = [
     "plot_classified_trace",
@@ -285,7 +286,11 @@ def plot_gain_schedules(
     for ax, (name, sched) in zip(axes, schedules.items(), strict=True):
         ax.plot(rho * 1e3, z * 1e3, color="0.3", lw=1.5, label="nominal edge path")
         for i in range(0, n, max(1, every)):
-            d = sched.direction(i / max(n - 1, 1), rots[i]) * sched.gain * gain_scale
+            pose = None
+            if sched.needs_pose:  # a schedule whose direction depends on where the tool is
+                point = np.asarray(getattr(sched, "tool_point", np.zeros(3)))
+                pose = Pose.from_matrix(edge[i] - rots[i] @ point, rots[i])
+            d = sched.direction(i / max(n - 1, 1), rots[i], pose) * sched.gain * gain_scale
             ax.annotate(
                 "",
                 xy=((rho[i] + d @ u) * 1e3, (z[i] + d[2]) * 1e3),
