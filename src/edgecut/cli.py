@@ -76,7 +76,7 @@ def _scenario(config: Path | None, seed: int | None = None) -> Any:
 CONFIG = typer.Option(None, "--config", "-c", help="Scenario TOML (default: configs/paper.toml).")
 _CONTROLLER_NAMES = (
     "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
-    "servo-side-normal, paper-contact, paper-contact-recover, paper-contact-radial, "
+    "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
     "paper-contact-radial-recover, paper-continuous-contact, servo-contact"
 )
 """The names of edgecut.protocol.CONTROLLERS for --help, without importing the protocol at

@@ -216,6 +216,12 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             recovery=True,
         ),
         ControllerSpec(
+            "paper-radial",
+            "the paper's law along the boundary normal (from the knife's edge toward the "
+            "fruit's centre) instead of its two axes, raw belief",
+            direction="radial",
+        ),
+        ControllerSpec(
             "paper-contact-radial",
             "paper-contact along the boundary normal: from the knife's edge toward the "
             "fruit's centre, instead of the paper's two axes",
