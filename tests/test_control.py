@@ -105,6 +105,29 @@ def test_radial_schedule_points_from_the_tool_point_to_the_centre() -> None:
     assert s.to_dict()["center"] == [0.0, 0.0, 0.0] and s.needs_pose
 
 
+def test_radial_schedule_takes_the_pose_array_the_controller_has() -> None:
+    s = RadialSchedule(center=[0.3, 0.1, -0.2], tool_point=[0.06, 0.0, -0.008])
+    quat = np.array([0.9, 0.1, -0.3, 0.2])
+    quat *= (1.0 + 1e-9) / np.linalg.norm(quat)  # unit within Pose's tolerance, not exactly
+    a = np.concatenate([[0.5, -0.1, -0.25], quat])
+    np.testing.assert_array_equal(
+        s.direction(0.5, None, a), s.direction(0.5, None, Pose.from_array(a))
+    )
+    with pytest.raises(ShapeError, match=r"\(7,\)"):
+        s.direction(0.5, None, a[:6])
+
+
+def test_huge_finite_efforts_are_used_and_non_finite_ones_held() -> None:
+    ctl = paper_controller(1.0)
+    huge = np.full(7, 1e308)  # their sum overflows; every element is finite
+    offset, p = ctl.correct(0, 0.2, raw_state(1, huge), NOMINAL)
+    assert p == 1.0 and ctl.bad_ticks == 0
+    for k, bad in enumerate(([np.inf] + [0.0] * 6, [np.nan] + [0.0] * 6), start=2):
+        held, _ = ctl.correct(0, 0.2, raw_state(k, np.array(bad)), NOMINAL)
+        np.testing.assert_array_equal(held, offset)
+    assert ctl.bad_ticks == 2
+
+
 def test_radial_schedule_refuses_a_missing_pose_or_a_point_at_the_centre() -> None:
     s = RadialSchedule(center=[0.1, 0.0, 0.0])
     with pytest.raises(InvalidValueError, match="tool_pose"):

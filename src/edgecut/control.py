@@ -64,7 +64,7 @@ from scipy.linalg.lapack import dposv
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium.filters import _logit, _sigmoid
-from edgecut.robot.base import Pose, RobotState
+from edgecut.robot.base import Pose, RobotState, rotation_matrix
 
 __all__ = [
     "BeliefModel",
@@ -140,14 +140,15 @@ class GainSchedule(ABC):
         self,
         phase: float,
         tool_rotation: np.ndarray | None = None,
-        tool_pose: Pose | None = None,
+        tool_pose: Pose | np.ndarray | None = None,
     ) -> np.ndarray:
         """Unit direction (3,) in the root frame.
 
         Args:
             phase: Fraction of the nominal path done, in [0, 1].
             tool_rotation: (3, 3) tool orientation; needed when ``frame == "tool"``.
-            tool_pose: The nominal tool pose of this tick; needed when :attr:`needs_pose`.
+            tool_pose: The nominal tool pose of this tick, a :class:`~edgecut.robot.Pose` or
+                its (7,) array; needed when :attr:`needs_pose`.
         """
         d = self.local_direction(phase)
         if self.frame == "tool":
@@ -312,12 +313,19 @@ class RadialSchedule(GainSchedule):
         self,
         phase: float,
         tool_rotation: np.ndarray | None = None,
-        tool_pose: Pose | None = None,
+        tool_pose: Pose | np.ndarray | None = None,
     ) -> np.ndarray:
         if tool_pose is None:
             self.local_direction(phase)  # raises, naming what is missing
-        assert tool_pose is not None
-        point = tool_pose.position + tool_pose.matrix @ self.tool_point
+        if isinstance(tool_pose, Pose):
+            position, quaternion = tool_pose.position, tool_pose.quaternion
+        else:  # a (7,) pose array, as the controller has it: normalised as Pose does
+            arr = np.asarray(tool_pose, dtype=np.float64)
+            if arr.shape != (7,):
+                raise ShapeError(f"tool_pose must be a Pose or a (7,) array; got {arr.shape}")
+            q = arr[3:]
+            position, quaternion = arr[:3], q / math.sqrt(float(q @ q))
+        point = position + rotation_matrix(quaternion) @ self.tool_point
         v = self.center - point
         norm = math.sqrt(float(v @ v))
         if norm < 1e-9:
@@ -422,6 +430,7 @@ class UncertaintyFeedback:
                     f"high={high.tolist()}"
                 )
             self._low, self._high = low, high
+        self._boxed = bool(np.any(np.isfinite(self._low)) or np.any(np.isfinite(self._high)))
         if (
             isinstance(max_bad_ticks, bool)
             or not isinstance(max_bad_ticks, int)
@@ -478,8 +487,7 @@ class UncertaintyFeedback:
     def _direction(self, phase: float, state: RobotState, nominal: np.ndarray) -> np.ndarray:
         """The schedule's direction at this tick (the tool's rotation or the nominal pose)."""
         rot = state.tool_pose.matrix if self.schedule.frame == "tool" else None
-        pose = Pose.from_array(nominal) if self.schedule.needs_pose else None
-        return self.schedule.direction(phase, rot, pose)
+        return self.schedule.direction(phase, rot, nominal if self.schedule.needs_pose else None)
 
     def belief(self, effort: np.ndarray, time_index: int, contact: float = 0.0) -> float:
         """Pr(peel) from the classifier, plus ``contact`` log-odds, through the filter if any."""
@@ -508,7 +516,9 @@ class UncertaintyFeedback:
         effort = np.asarray(state.effort, dtype=np.float64)
         if effort.shape != (self.n_joints,):
             return self._bad(state, f"effort of shape {effort.shape}, expected ({self.n_joints},)")
-        if not np.all(np.isfinite(effort)):
+        # A finite sum means every element is finite (NaN and Inf propagate); only a sum
+        # that is not (an overflow, or a bad element) needs the element-wise check.
+        if not math.isfinite(float(effort.sum())) and not np.all(np.isfinite(effort)):
             return self._bad(state, "non-finite effort")
         if self._last_stamp is not None and state.stamp == self._last_stamp:
             return self._bad(state, f"stale effort (stamp {state.stamp} seen twice)")
@@ -556,11 +566,12 @@ class UncertaintyFeedback:
             s_new = self._s + 2.0 * self.rate * dt * (p - self.setpoint)
             self._s = min(max(s_new, -gain), gain)
             offset = self._s * d
-        target = np.asarray(nominal[:3], dtype=np.float64) + offset
-        boxed = np.clip(target, self._low, self._high)
-        if np.any(boxed != target):
-            offset = boxed - np.asarray(nominal[:3], dtype=np.float64)
-            clamped = True
+        if self._boxed:
+            target = np.asarray(nominal[:3], dtype=np.float64) + offset
+            boxed = np.clip(target, self._low, self._high)
+            if np.any(boxed != target):
+                offset = boxed - np.asarray(nominal[:3], dtype=np.float64)
+                clamped = True
         if clamped:
             self.clamped_ticks += 1
             self._event(state.t, "clamped_correction", offset=offset.tolist())

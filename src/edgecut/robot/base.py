@@ -21,11 +21,18 @@ from edgecut.exceptions import InvalidValueError, ShapeError
 if TYPE_CHECKING:
     from edgecut.robot.arm import ArmModel
 
-__all__ = ["Pose", "Robot", "RobotState"]
+__all__ = ["Pose", "Robot", "RobotState", "rotation_matrix"]
 
 #: How far from 1 a quaternion's norm may be before :class:`Pose` refuses it (it is then
 #: renormalised exactly); catches (x, y, z, w) mix-ups and unnormalised interpolation.
 QUATERNION_NORM_TOLERANCE = 1e-3
+
+
+def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
+    """(3, 3) rotation matrix (a new array) of a unit quaternion (w, x, y, z) (MuJoCo's)."""
+    r = np.empty(9)
+    mujoco.mju_quat2Mat(r, quaternion)
+    return r.reshape(3, 3)
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -116,9 +123,7 @@ class Pose:
     @property
     def matrix(self) -> np.ndarray:
         """(3, 3) rotation matrix of the orientation (a new array)."""
-        r = np.empty(9)
-        mujoco.mju_quat2Mat(r, self.quaternion)
-        return r.reshape(3, 3)
+        return rotation_matrix(self.quaternion)
 
     def error_to(self, target: Pose) -> np.ndarray:
         """The (6,) error that takes this pose to ``target``, in the parent frame.
