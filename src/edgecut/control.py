@@ -518,7 +518,7 @@ class UncertaintyFeedback:
             return self._bad(state, f"effort of shape {effort.shape}, expected ({self.n_joints},)")
         # A finite sum means every element is finite (NaN and Inf propagate); only a sum
         # that is not (an overflow, or a bad element) needs the element-wise check.
-        if not math.isfinite(float(effort.sum())) and not np.all(np.isfinite(effort)):
+        if not math.isfinite(sum(effort.tolist())) and not np.all(np.isfinite(effort)):
             return self._bad(state, "non-finite effort")
         if self._last_stamp is not None and state.stamp == self._last_stamp:
             return self._bad(state, f"stale effort (stamp {state.stamp} seen twice)")
