@@ -381,6 +381,7 @@ def test_recovery_backs_off_when_caught_then_re_enters_further_in() -> None:
     for k in range(40):
         if k == 12:
             belief.p = 0.5  # no longer caught
+        rec.advance(0.01 * k)  # as run_trial does, every tick before the correction
         offset, _ = rec.correct(0, 0.2, state(k + 1, t=0.01 * k), NOMINAL)
         rates.append(rec.path_rate)
     # Caught after 0.05 s above the trigger: backwards for 0.1 s, then forwards again.
@@ -392,6 +393,25 @@ def test_recovery_backs_off_when_caught_then_re_enters_further_in() -> None:
     assert [e["what"] for e in rec.events] == ["retreat", "re_enter"]
 
 
+def test_a_retreat_ends_on_the_clock_without_corrections_in_between() -> None:
+    # The paper's loop corrects once per segment; a retreat started by one correction must
+    # end after back_time of advance() calls, not wait for a correction that never comes.
+    from edgecut.control import PathRecovery
+
+    sched = TwoPhaseSchedule.paper(toward_center=[0.0, 1.0, 0.0], gain=0.01, switch=0.5)
+    inner = UncertaintyFeedback(FixedBelief(1.0), sched)  # type: ignore[arg-type]
+    rec = PathRecovery(inner, trigger_time=0.0, back_time=0.1, bias=0.002)
+    rec.advance(0.0)
+    rec.correct(0, 0.2, state(1, t=0.0), NOMINAL)
+    assert rec.path_rate == -1.0
+    rates = []
+    for k in range(1, 16):
+        rec.advance(0.01 * k)
+        rates.append(rec.path_rate)
+    assert rates[:9] == [-1.0] * 9 and rates[10:] == [1.0] * 5
+    assert [e["what"] for e in rec.events] == ["retreat", "re_enter"]
+
+
 def test_recovery_gives_up_after_its_tries() -> None:
     from edgecut.control import PathRecovery
 
@@ -400,6 +420,7 @@ def test_recovery_gives_up_after_its_tries() -> None:
     rec = PathRecovery(inner, trigger_time=0.0, back_time=0.05, max_tries=2)
     backwards = 0
     for k in range(500):
+        rec.advance(0.01 * k)
         offset, _ = rec.correct(0, 0.2, state(k + 1, t=0.01 * k), NOMINAL)
         backwards += rec.path_rate < 0
         assert np.linalg.norm(offset) <= 0.01 + 1e-12

@@ -146,6 +146,8 @@ def test_a_path_that_only_ever_backs_off_ends_within_the_time_budget() -> None:
     assert rec.n_ticks <= n_path + int(round((0.2 + 0.5) / env.control_dt)) + 1
     assert np.all(rec.snapshot_ticks == -1)  # it never got past the start
     assert np.all(rec.nominal == rec.nominal[0])
+    # Never judged against the start pose it sat at: the cut was not completed.
+    assert rec.outcome == "aborted" and "did not complete" in rec.reason
 
 
 def test_backing_off_replays_the_path_in_reverse_then_resumes() -> None:
@@ -172,3 +174,31 @@ def test_backing_off_replays_the_path_in_reverse_then_resumes() -> None:
     assert back.n_ticks == plain.n_ticks + 60
     np.testing.assert_array_equal(back.nominal[101:131], back.nominal[99:69:-1])
     np.testing.assert_array_equal(back.nominal[-1], plain.nominal[-1])
+
+
+def test_a_retreat_in_the_papers_loop_runs_back_on_the_clock_and_the_path_completes() -> None:
+    from edgecut.config import Scenario
+    from edgecut.control import PathRecovery, TwoPhaseSchedule, UncertaintyFeedback
+    from edgecut.trial import run_trial
+
+    class CaughtOnce:
+        """Pr(peel) 0.99 at one snapshot, 0.5 at the others."""
+
+        def proba_one(self, effort, time_index):  # type: ignore[no-untyped-def]
+            return 0.99 if time_index == 5 else 0.5
+
+    scenario = Scenario.default().model_copy(update={"on_failure": "continue"})
+    env = CuttingEnv(scenario)
+    dmp = CartesianDMP.from_dict(TrialSpec.from_scenario(scenario).dmp_dict)
+    inner = UncertaintyFeedback(
+        CaughtOnce(),  # type: ignore[arg-type]
+        TwoPhaseSchedule.paper([0.0, 1.0, 0.0], gain=0.0),  # no offset: only the retreat
+    )
+    ctl = PathRecovery(inner, trigger=0.9, trigger_time=0.0, back_time=0.2, bias=0.0)
+    back = run_trial(env, dmp, ctl, seed=2, mode="paper")
+    plain = run_trial(env, dmp, None, seed=2, mode="paper")
+    assert [e["what"] for e in back.events] == ["retreat", "re_enter"]
+    # 20 ticks back and 20 forward again over the same poses, then the path's own end.
+    assert back.n_ticks == plain.n_ticks + 40
+    np.testing.assert_array_equal(back.nominal[-1], plain.nominal[-1])
+    assert "did not complete" not in back.reason

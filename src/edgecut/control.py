@@ -665,24 +665,39 @@ class PathRecovery:
         self._back_left = 0.0
         self._bias = 0.0
         self._last_t: float | None = None
+        self._last_advance: float | None = None
 
-    def correct(
-        self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
-    ) -> tuple[np.ndarray, float]:
-        """The inner correction plus the retreats' bias; sets :attr:`path_rate`."""
-        offset, p = self.inner.correct(time_index, phase, state, nominal)
-        t = float(state.t)
-        dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
-        self._last_t = t
+    def advance(self, t: float) -> None:
+        """Run the retreat's clock to time ``t`` (s).
+
+        :func:`edgecut.trial.run_trial` calls it every tick, so a retreat ends after
+        ``back_time`` whether or not :meth:`correct` runs in between (in the paper's loop it
+        runs once per segment).
+        """
+        dt = 0.0 if self._last_advance is None else min(max(t - self._last_advance, 0.0), 0.1)
+        self._last_advance = t
         if self.path_rate < 0.0:
             self._back_left -= dt
             if self._back_left <= 0.0:
                 self.path_rate = 1.0
                 self._bias = min(self._bias + self.bias, self.inner.schedule.gain)
                 self.inner._event(t, "re_enter", bias=self._bias)
-        else:
+
+    def correct(
+        self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The inner correction plus the retreats' bias.
+
+        May start a retreat (:attr:`path_rate` -1), which :meth:`advance` ends.
+        """
+        offset, p = self.inner.correct(time_index, phase, state, nominal)
+        t = float(state.t)
+        dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
+        self._last_t = t
+        if self.path_rate > 0.0:
             self._high = self._high + dt if p > self.trigger else 0.0
-            if self._high >= self.trigger_time and self.tries < self.max_tries:
+            caught = p > self.trigger and self._high >= self.trigger_time
+            if caught and self.tries < self.max_tries:
                 self.tries += 1
                 self.path_rate = -1.0
                 self._back_left = self.back_time

@@ -18,7 +18,11 @@ segment's end).
 
 A controller with a ``path_rate`` attribute may run the path backwards: the loop replays the
 nominal poses it came along in reverse, then forwards again, and steps the DMP once it is
-back where it stopped; ``max_extra_time`` bounds the time this may add to a trial.
+back where it stopped; ``max_extra_time`` bounds the time this may add to a trial. Such a
+controller's ``advance(t)`` (if it has one) is called every tick, in both modes, so a
+retreat's clock runs between the corrections of paper mode too. A trial whose time runs out
+before the path reaches its end is ``aborted`` (the cut was not completed), never judged
+against a pose the path had not reached.
 """
 
 from __future__ import annotations
@@ -62,7 +66,8 @@ class Correction(Protocol):
     A controller may also have ``abort_reason`` (``str | None``; set it to end the trial),
     ``events`` (a list of dicts recorded in the trial) and ``path_rate`` (read every tick:
     ``1`` runs the path forwards, a negative value backwards over the poses it came along,
-    ``0`` holds it; see :class:`edgecut.control.PathRecovery`).
+    ``0`` holds it; see :class:`edgecut.control.PathRecovery`), with ``advance(t)``, called
+    every tick with the robot's time before ``path_rate`` is read.
     """
 
     def reset(self) -> None:
@@ -201,6 +206,7 @@ def run_trial(
     n_path = int(math.ceil(tau / dt - 1e-9))
     settle_ticks = int(round(settle / dt))
     can_reverse = controller is not None and hasattr(controller, "path_rate")
+    advance = getattr(controller, "advance", None) if can_reverse else None
     extra = int(round(max_extra_time / dt)) if can_reverse else 0
     n_total = n_path + settle_ticks + extra
     seg_len = n_path / N_SNAPSHOTS
@@ -229,6 +235,8 @@ def run_trial(
     ramp_to = np.zeros(3)
     ramp_start, ramp_end = 0, 1
     for tick in range(1, n_total + 1):
+        if advance is not None:
+            advance(float(state.t))
         rate = float(getattr(controller, "path_rate", 1.0)) if can_reverse else 1.0
         if rate < 0.0 and path_i > 0:
             path_i -= 1
@@ -281,6 +289,16 @@ def run_trial(
         if path_i >= n_path and settled >= settle_ticks:
             break
     finish = getattr(robot, "finish", None)
+    if not terminated and path_i < n_path:
+        # The time ran out with the path unfinished (retreats used up max_extra_time): the
+        # cut was not completed, whatever pose the path was at.
+        abort = getattr(robot, "abort", None)
+        if abort is not None:
+            abort(
+                f"the path did not complete: {path_i} of its {n_path} ticks done when the "
+                f"trial's time ran out (retreats may add max_extra_time = {max_extra_time} s)"
+            )
+        terminated = True
     if terminated or finish is None:
         outcome_obj = getattr(robot, "outcome", None)
     else:
