@@ -12,8 +12,8 @@ The same full tick with the improved controller's ingredients on (``servo``: the
 integral law with its set point, the log-odds belief filter) is timed beside it, and so
 is the tick of ``paper-contact`` (the paper's law on the contact-aware belief: the force on
 the tool estimated from the efforts through the arm's Jacobian at every tick), and the tick
-of ``paper-contact-radial-recover``, the improved controller (the contact-aware belief, the
-correction along the edge's direction to the fruit's centre, the path recovery).
+of ``paper-contact-radial``, the improved controller (the contact-aware belief and the
+correction along the edge's direction to the fruit's centre).
 
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).
@@ -31,7 +31,6 @@ import numpy as np
 from _peers import mink_ik_step
 
 from edgecut.control import (
-    PathRecovery,
     RadialSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
@@ -79,20 +78,15 @@ def main() -> None:
         force_estimate=jacobian_force_estimate(pr2_right_arm()),  # its own model, as in a trial
     )
     # The improved controller as make_controller builds it: the centre 60 mm from the tool.
-    radial = PathRecovery(
-        UncertaintyFeedback(
-            clf,
-            RadialSchedule(
-                start.position + np.array([0.0, 0.06, -0.02]),
-                gain=0.01,
-                tool_point=[0.06, 0.0, -0.008],
-            ),
-            contact_gain=0.5,
-            force_estimate=jacobian_force_estimate(pr2_right_arm()),
+    radial = UncertaintyFeedback(
+        clf,
+        RadialSchedule(
+            start.position + np.array([0.0, 0.06, -0.02]),
+            gain=0.01,
+            tool_point=[0.06, 0.0, -0.008],
         ),
-        trigger=0.85,
-        trigger_time=0.2,
-        bias=0.001,
+        contact_gain=0.5,
+        force_estimate=jacobian_force_estimate(pr2_right_arm()),
     )
 
     total = args.ticks + args.warmup
@@ -109,7 +103,7 @@ def main() -> None:
         for i in range(total)
     ]
 
-    def tick_with(c: UncertaintyFeedback | PathRecovery, i: int, q: np.ndarray) -> np.ndarray:
+    def tick_with(c: UncertaintyFeedback, i: int, q: np.ndarray) -> np.ndarray:
         offset, _ = c.correct(i * 24 // total, i / total, states[i], nominal[i])
         commanded = nominal[i].copy()
         commanded[:3] += offset
@@ -141,7 +135,7 @@ def main() -> None:
         ("edgecut full tick (belief+law+IK)", tick),
         ("edgecut servo tick (+filter, integral)", servo_tick),
         ("edgecut contact tick (+force estimate)", contact_tick),
-        ("edgecut improved tick (+radial, recovery)", radial_tick),
+        ("edgecut improved tick (+radial)", radial_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
@@ -169,7 +163,7 @@ def main() -> None:
         "edgecut full tick (belief+law+IK)",
         "edgecut servo tick (+filter, integral)",
         "edgecut contact tick (+force estimate)",
-        "edgecut improved tick (+radial, recovery)",
+        "edgecut improved tick (+radial)",
     ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6

@@ -199,7 +199,7 @@ def test_the_shipped_harder_scenarios_load_and_differ_from_the_paper(name: str) 
 
 
 def test_the_control_table_names_a_known_controller() -> None:
-    assert Scenario.default().control.controller == "paper-contact-radial-recover"
+    assert Scenario.default().control.controller == "paper-contact-radial"
     assert scenario_from_dict(changed("control.controller", "servo-raw")).control.controller == (
         "servo-raw"
     )

@@ -181,19 +181,19 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
 def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Path) -> None:
     results = json.loads((quick_run / "results.json").read_text())
     improved = results["improved"]
-    assert improved["controller"] == "paper-contact-radial-recover"
+    assert improved["controller"] == "paper-contact-radial"
     assert improved["trials"] == results["closed_loop"]["trials"]
     vs = improved["vs_paper"]
     assert vs["b"] + vs["c"] <= improved["trials"]
-    assert "Closed-loop (paper-contact-radial-recover)" in (quick_run / "tables.md").read_text()
+    assert "Closed-loop (paper-contact-radial)" in (quick_run / "tables.md").read_text()
 
 
 def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
     assert (
-        "The controller &#x27;paper-contact-radial-recover&#x27;" in page
-        or "The controller 'paper-contact-radial-recover'" in page
+        "The controller &#x27;paper-contact-radial&#x27;" in page
+        or "The controller 'paper-contact-radial'" in page
     )
 
 

@@ -110,7 +110,7 @@ def reproduce(
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
         "'none' to skip; default: the scenario's \\[control] controller "
-        "(paper-contact-radial-recover). "
+        "(paper-contact-radial). "
         f"Names: {_CONTROLLER_NAMES}.",
     ),
 ) -> None:

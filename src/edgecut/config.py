@@ -294,7 +294,7 @@ class NominalConfig(_Model):
 class ControlConfig(_Model):
     """Which closed-loop controller the protocol runs beside the paper's."""
 
-    controller: str = "paper-contact-radial-recover"
+    controller: str = "paper-contact-radial"
     """A name of :data:`edgecut.protocol.CONTROLLERS`: the improved controller that
     ``edgecut reproduce`` runs on the paper controller's fruits (Table II's third row), or
     ``"none"`` to run the paper's only. ``--controller`` on the command line overrides it.

@@ -473,8 +473,8 @@ def reproduce(
         improved: A controller of :data:`CONTROLLERS` run beside the paper's on the same
             fresh fruits (a third row of Table II, compared by McNemar's exact test);
             ``"none"`` runs the paper's only; ``None`` takes the scenario's
-            ``[control] controller`` (``"paper-contact-radial-recover"`` unless the file
-            says otherwise).
+            ``[control] controller`` (``"paper-contact-radial"`` unless the file says
+            otherwise).
         ablation: With ``paired``, run every controller of :data:`CONTROLLERS` on the
             paired fruits (the report's paired table becomes the ablation table).
         resume: Reuse trials already in the stores (same configuration only).
