@@ -606,7 +606,11 @@ class PathRecovery:
     seconds (the poses it came along, in reverse), then forwards again with ``bias`` more
     offset away from the peel (along the schedule's direction, the total within the gain).
     After ``max_tries`` retreats it stops trying and the trial goes on as the physics
-    decides; it never loops for ever (the trial loop also caps the time a retreat may add).
+    decides; it never loops for ever (the trial loop also caps the time a retreat may add,
+    and aborts a trial whose path has not reached its end when that time is used up).
+    :meth:`correct` starts a retreat; :meth:`advance`, which the trial loop calls every
+    tick, ends it, so a retreat lasts ``back_time`` in the paper's loop too, where
+    :meth:`correct` runs once per segment.
     A collision-triggered roll-back with a growing margin is RoboNinja's (Xu et al., 2023).
 
     Args:
