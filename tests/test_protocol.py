@@ -75,6 +75,14 @@ def test_paired_runs_open_and_closed_loop_on_the_same_fruits(tmp_path: Path) -> 
     assert all(r.controller == "paper" for r in res.records["paired_paper"])
     paired = res.results["paired"]
     assert paired["n"] == 3
+    bound = paired["success_bound"]
+    assert bound["fruits"] == 3 and bound["bound"] == 3 - sum(bound["lost"].values())
+    # No controller succeeds on more fruits than the bound allows, and the tables say it.
+    for stage in ("paired_open", "paired_paper"):
+        assert sum(r.success for r in res.records[stage]) <= bound["bound"]
+    from edgecut.report import tables_markdown
+
+    assert f"Success bound: at most {bound['bound']} / 3" in tables_markdown(res.results)
     test = paired["mcnemar"]["paper_vs_open_loop"]
     assert 0.0 <= test["p"] <= 1.0
     assert test["b"] + test["c"] <= 3

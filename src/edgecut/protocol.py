@@ -35,7 +35,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 import edgecut
-from edgecut.campaign import TrialSpec, run_campaign
+from edgecut.campaign import TrialSpec, run_campaign, trial_seed
 from edgecut.config import Scenario
 from edgecut.control import (
     GainSchedule,
@@ -633,7 +633,12 @@ def reproduce(
                 records["paired_paper"], records[f"paired_{name}"]
             )
             say(_line(f"paired closed loop ({name})", records[f"paired_{name}"]))
-        results["paired"] = {"n": paired, "rows": rows, "mcnemar": tests}
+        results["paired"] = {
+            "n": paired,
+            "rows": rows,
+            "mcnemar": tests,
+            "success_bound": _paired_bound(scenario, base.dmp_dict, p_seed, paired),
+        }
 
     results["stages_s"] = stages_s
     results["wall_s"] = time.perf_counter() - t_start
@@ -656,6 +661,22 @@ def reproduce(
         )
         say(f"report written to {out / 'report.html'} ({time.perf_counter() - t0:.1f} s)")
     return result
+
+
+def _paired_bound(
+    scenario: Scenario, dmp_dict: dict[str, Any], campaign_seed: int, n: int
+) -> dict[str, Any]:
+    """:func:`edgecut.sim.bound.success_bound` on the paired fruits, at the paper's gain."""
+    from edgecut.dmp import CartesianDMP
+    from edgecut.sim import CuttingEnv
+    from edgecut.sim.bound import success_bound
+
+    env = CuttingEnv(scenario)
+    dmp = CartesianDMP.from_dict(dmp_dict)
+    seeds = [trial_seed(campaign_seed, i) for i in range(n)]
+    bound = success_bound(env, dmp, seeds, gain=0.01)
+    bound.pop("lost_seeds")
+    return bound
 
 
 def scenario_radial(scenario: Scenario) -> np.ndarray:

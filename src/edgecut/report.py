@@ -600,17 +600,29 @@ def _table_two(
             )
         )
         n = paired.get("n")
+        notes = [
+            (f"{int(n)} seeds. " if isinstance(n, int | float) else "")
+            + "b: pairs where open loop failed and the controller succeeded; c: the "
+            "reverse. McNemar's exact test (two-sided binomial on b of b + c)."
+        ]
+        bound = paired.get("success_bound")
+        if isinstance(bound, Mapping) and isinstance(bound.get("lost"), Mapping):
+            lost = ", ".join(
+                f"{int(v)} {k.replace('_', ' ')}" for k, v in bound["lost"].items() if v
+            )
+            notes.append(
+                f"Success bound: at most {int(bound['bound'])} / {int(bound['fruits'])} of "
+                "these fruits can succeed under any controller whose correction stays within "
+                f"{1e3 * float(bound['gain']):.0f} mm of the nominal path (edgecut.sim.bound; "
+                f"lost whatever the controller: {lost or 'none'})."
+            )
         out.append(
             _Table(
                 "Table II, paired: every controller on the same trial seeds (same fruits)",
                 "Control scheme",
                 tuple(_label(k) for k in names),
                 tuple(table_rows),
-                notes=(
-                    (f"{int(n)} seeds. " if isinstance(n, int | float) else "")
-                    + "b: pairs where open loop failed and the controller succeeded; c: the "
-                    "reverse. McNemar's exact test (two-sided binomial on b of b + c).",
-                ),
+                notes=tuple(notes),
             )
         )
         others = [
