@@ -2,8 +2,8 @@
 
 The library's path from data to a closed loop, in a few lines: a campaign of open-loop
 trials of the nominal DMP, a classifier trained on their 24-snapshot traces (labelled by
-outcome, as in the paper), and two named controllers (the paper's and the integral
-``servo``) run on the same fresh fruits. The figure shows one fruit: the offset each
+outcome, as in the paper), and two named controllers (the paper's and the improved
+``paper-contact-radial``) run on the same fresh fruits. The figure shows one fruit: the offset each
 controller applied (positive: away from the peel) and the belief it read.
 
 Usage:
@@ -49,10 +49,10 @@ def main() -> None:
     closed = load_scenario()
     toward_center = (-scenario_radial(closed)).tolist()
     runs = {}
-    for name in ("paper", "servo"):
+    for name in ("paper", "paper-contact-radial"):
         factory = functools.partial(
             make_controller, name, classifier.to_dict(), toward_center,
-            control_dt=closed.physics.control_dt,
+            control_dt=closed.physics.control_dt, center=list(closed.fruit.center),
         )  # fmt: skip
         cl_spec = TrialSpec(
             closed,

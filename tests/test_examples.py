@@ -16,7 +16,10 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
     [
         ("fit_dmp.py", ["reproduction RMSE"]),
         ("gain_schedules.py", []),
-        ("closed_loop.py", ["open loop:", "classifier: median belief", "paper:", "servo:"]),
+        (
+            "closed_loop.py",
+            ["open loop:", "classifier: median belief", "paper:", "paper-contact-radial:"],
+        ),
     ],
 )
 def test_example_writes_its_figure(tmp_path: Path, script: str, expected: list[str]) -> None:
