@@ -37,6 +37,7 @@ from typing import Any, Literal
 
 import numpy as np
 
+from edgecut._validation import check_positive
 from edgecut.robot import Pose
 
 __all__ = ["PathClearance", "LossReason", "path_clearance", "success_bound"]
@@ -70,12 +71,9 @@ class PathClearance:
         The reasons are checked in the order of the module docstring; the first that holds
         (past its limit by more than ``slack``, m) is returned.
         """
-        if not (math.isfinite(gain) and gain >= 0.0):
-            raise ValueError(f"gain must be finite and >= 0 (m); got {gain!r}")
-        if not (math.isfinite(goal_tolerance) and goal_tolerance >= 0.0):
-            raise ValueError(f"goal_tolerance must be finite and >= 0 (m); got {goal_tolerance!r}")
-        if not (math.isfinite(slack) and slack >= 0.0):
-            raise ValueError(f"slack must be finite and >= 0 (m); got {slack!r}")
+        gain = check_positive(gain, "gain", allow_zero=True)
+        goal_tolerance = check_positive(goal_tolerance, "goal_tolerance", allow_zero=True)
+        slack = check_positive(slack, "slack", allow_zero=True)
         hold = self.hold_depth
         if self.depth[0] > hold:
             return "insertion"
@@ -94,7 +92,8 @@ def path_clearance(env: Any, dmp: Any, seed: int, every: int = 1) -> PathClearan
 
     Resets ``env`` (a :class:`~edgecut.sim.CuttingEnv`) with ``seed``, as
     :func:`edgecut.trial.run_trial` does, and rolls ``dmp`` (a fitted
-    :class:`~edgecut.dmp.CartesianDMP`) out from the start pose at the control period; the
+    :class:`~edgecut.dmp.CartesianDMP`) out from the start pose at the control period
+    (:meth:`~edgecut.dmp.CartesianDMP.rollout`; the DMP's step state is not touched); the
     arm does not move.
 
     Args:
@@ -108,13 +107,7 @@ def path_clearance(env: Any, dmp: Any, seed: int, every: int = 1) -> PathClearan
     state = env.reset(seed=seed)
     fruit, tissue, knife = env.fruit, env.tissue, env.knife
     dt = float(env.control_dt)
-    start = state.tool_pose.as_array()
-    dmp.reset(start=start, goal=None)
-    n_path = int(math.ceil(float(dmp.tau_) / dt - 1e-9))
-    poses = [start]
-    for _ in range(n_path):
-        out = dmp.step(dt)
-        poses.append(np.asarray(getattr(out, "pose", out), dtype=np.float64))
+    poses = dmp.rollout(dt, start=state.tool_pose.as_array()).y
     keep = list(range(0, len(poses), every))
     if keep[-1] != len(poses) - 1:
         keep.append(len(poses) - 1)
