@@ -11,12 +11,7 @@ the trial store in :mod:`edgecut.store`, the report in :mod:`edgecut.report`.
 
 from __future__ import annotations
 
-from importlib.metadata import PackageNotFoundError, version
-
-try:
-    __version__ = version("edgecut")
-except PackageNotFoundError:  # pragma: no cover - running from a source tree
-    __version__ = "0.0.0+unknown"
+from edgecut._version import __version__
 
 from edgecut.campaign import TrialSpec, run_campaign, trial_seed
 from edgecut.config import Scenario, load_scenario

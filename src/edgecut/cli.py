@@ -14,7 +14,7 @@ from typing import Any, TypeVar
 
 import typer
 
-import edgecut
+from edgecut._version import __version__
 from edgecut.exceptions import EdgecutError
 
 app = typer.Typer(
@@ -35,7 +35,7 @@ F = TypeVar("F", bound=Callable[..., Any])
 
 def _version_callback(value: bool) -> None:
     if value:
-        typer.echo(f"edgecut {edgecut.__version__}")
+        typer.echo(f"edgecut {__version__}")
         raise typer.Exit()
 
 
@@ -437,7 +437,7 @@ def info() -> None:
     import numpy
     import sklearn
 
-    typer.echo(f"edgecut {edgecut.__version__}")
+    typer.echo(f"edgecut {__version__}")
     typer.echo(f"mujoco {mujoco.__version__}")
     typer.echo(f"numpy {numpy.__version__}")
     typer.echo(f"scikit-learn {sklearn.__version__}")

@@ -243,7 +243,7 @@ class ConstantSchedule(GainSchedule):
 class SideNormalSchedule(GainSchedule):
     """Along the knife's side normal, the paper's suggested extension.
 
-    The blade's side normal is the tool frame's y axis (:mod:`edgecut.sim.knife`); ``sign``
+    The blade's side normal is the tool frame's y axis (:mod:`edgecut.robot.knife`); ``sign``
     picks the side the correction moves the blade toward (+1: +y of the tool, which for the
     scoop of :mod:`edgecut.sim.demonstrator` points away from the peel, toward the pulp).
 

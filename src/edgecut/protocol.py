@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-import edgecut
+from edgecut._version import __version__
 from edgecut.campaign import TrialSpec, run_campaign, trial_seed
 from edgecut.config import Scenario
 from edgecut.control import (
@@ -49,7 +49,7 @@ from edgecut.control import (
 from edgecut.exceptions import InvalidValueError, UnknownNameError
 from edgecut.medium import MediumClassifier, SnapshotDataset, paper_protocol
 from edgecut.medium.filters import LogOddsFilter
-from edgecut.sim.knife import PARING_KNIFE
+from edgecut.robot.knife import PARING_KNIFE
 from edgecut.stats import mcnemar_exact, wilson_interval
 from edgecut.trial import Mode, TrialRecord
 
@@ -573,7 +573,7 @@ def reproduce(
 
     dataset_summary = outcome_summary(records["dataset"])
     results: dict[str, Any] = {
-        "edgecut_version": edgecut.__version__,
+        "edgecut_version": __version__,
         "seed": seed,
         "scenario": scenario.name,
         "config": scenario.to_dict(),

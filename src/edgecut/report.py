@@ -50,7 +50,7 @@ from matplotlib.patches import Patch
 
 from edgecut.exceptions import EdgecutError, InvalidValueError
 from edgecut.medium import Confusion, MediumClassifier, Reliability, SnapshotDataset
-from edgecut.sim.knife import PARING_KNIFE, Knife
+from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.stats import mcnemar_exact, wilson_interval
 
 if TYPE_CHECKING:
@@ -1467,7 +1467,7 @@ def _page(
     config = results.get("config") if isinstance(results.get("config"), Mapping) else {}
     assert isinstance(config, Mapping)
     name = str(config.get("name") or (scenario.name if scenario is not None else "unknown"))
-    from edgecut import __version__
+    from edgecut._version import __version__
 
     version = str(results.get("edgecut_version") or __version__)
     seed = results.get("seed", config.get("seed", "n/a"))

@@ -1062,7 +1062,7 @@ def _features(schema: pa.Schema, joint_names: Sequence[str]) -> dict[str, Any]:
             names = list(XYZ_NAMES)
         feature: dict[str, Any] = {"dtype": dtype, "shape": shape, "names": names}
         if field.name == "truth.medium":
-            from edgecut.sim.fruit import MEDIUM_NAMES
+            from edgecut.media import MEDIUM_NAMES
 
             feature["info"] = {"codes": list(MEDIUM_NAMES)}
         out[field.name] = feature

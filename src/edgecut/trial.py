@@ -372,7 +372,7 @@ class _Recorder:
         self.offset[i] = offset
         self.belief[i] = belief
         if truth is not None:
-            from edgecut.sim.fruit import MEDIUM_NAMES
+            from edgecut.media import MEDIUM_NAMES
 
             self.has_truth = True
             self.medium[i] = MEDIUM_NAMES.index(truth.medium)

@@ -542,7 +542,7 @@ class MediumClassifier(ClassifierMixin, BaseEstimator):
             the scaler's mean and scale, the coefficients, the trained time range and
             the sha256 of the training data.
         """
-        from edgecut import __version__
+        from edgecut._version import __version__
 
         self._check_fitted()
         scaler: StandardScaler = self.pipeline_.named_steps["scaler"]

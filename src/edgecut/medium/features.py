@@ -47,6 +47,7 @@ import numpy.typing as npt
 
 from edgecut._validation import as_array, check_positive, describe
 from edgecut.exceptions import InvalidValueError, ShapeError, UnknownNameError
+from edgecut.media import MEDIUM_NAMES
 
 __all__ = [
     "FEATURE_MAPS",
@@ -69,9 +70,6 @@ N_SNAPSHOTS = 24
 
 LABELS = ("peel", "pulp")
 """The two class names, in the order of ``classes_`` (sorted)."""
-
-MEDIUM_NAMES = ("air", "pulp", "peel")
-"""Ground-truth medium names by integer code (0 air, 1 pulp, 2 peel, as in ``edgecut.sim``)."""
 
 MISSING = ""
 """Ground truth of a snapshot that was never taken (the trial ended first)."""

@@ -17,7 +17,7 @@ from edgecut.sim.demonstrator import (
 )
 from edgecut.sim.env import CuttingEnv, GroundTruth, Outcome, build_world_spec
 from edgecut.sim.fruit import Fruit, FruitSampler, MediumProperties
-from edgecut.sim.knife import PARING_KNIFE, Knife
+from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.sim.tissue import TissueModel, TissueSample
 
 __all__ = [

@@ -41,7 +41,7 @@ from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS, pr2_spec
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
 from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
 from edgecut.sim.fruit import AIR, MEDIUM_NAMES, Fruit, FruitSampler
-from edgecut.sim.knife import PARING_KNIFE, Knife
+from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.sim.tissue import TissueModel
 
 __all__ = ["GroundTruth", "Outcome", "OutcomeKind", "CuttingEnv", "build_world_spec"]

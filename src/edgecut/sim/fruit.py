@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from edgecut.media import AIR, MEDIUM_NAMES, PEEL, PULP
 from edgecut.config import FruitConfig, MediumConfig, OutcomeConfig, Scenario
 
 __all__ = [
@@ -45,8 +46,6 @@ __all__ = [
     "FruitSampler",
 ]
 
-AIR, PULP, PEEL = 0, 1, 2
-MEDIUM_NAMES = ("air", "pulp", "peel")
 CLAMP_WIDTH = 0.0005
 """Width (m) of the smooth clamp that bounds the boundary's excursions."""
 MIN_EDGE_LENGTH = 0.010

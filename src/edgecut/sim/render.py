@@ -55,7 +55,7 @@ from edgecut.exceptions import EdgecutError, InvalidValueError, ShapeError
 from edgecut.robot import PR2_JOINT_NAMES
 from edgecut.sim.env import build_world_spec
 from edgecut.sim.fruit import AIR, PEEL, PULP, Fruit
-from edgecut.sim.knife import PARING_KNIFE, Knife
+from edgecut.robot.knife import PARING_KNIFE, Knife
 
 if TYPE_CHECKING:
     from edgecut.trial import TrialRecord

@@ -1,4 +1,4 @@
-"""The paring knife held at the tool frame, and the blade frame it defines.
+"""The paring knife held at the tool frame, and the blade frame it defines (a tool, on any arm).
 
 The knife's handle sits in the gripper with the blade along the tool frame's x axis, its
 flat in the tool's x-z plane (the PR2's fingers close along y, on the handle's flat
