@@ -11,10 +11,10 @@ import pytest
 from edgecut.config import Scenario
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.robot import Pose
+from edgecut.robot.knife import PARING_KNIFE
 from edgecut.sim import FruitSampler, load_demonstration_csv, scripted_demonstration
 from edgecut.sim.demonstrator import CSV_COLUMNS, MIN_DEMO_ROWS, Demonstration
 from edgecut.sim.fruit import PULP
-from edgecut.robot.knife import PARING_KNIFE
 
 SCENARIO = Scenario.default()
 FRUIT = FruitSampler.from_scenario(SCENARIO).nominal()

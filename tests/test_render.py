@@ -13,15 +13,8 @@ from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.robot import PR2_JOINT_NAMES
 from edgecut.sim import CuttingEnv, Fruit
-from edgecut.sim.render import (
-    CAMERA_NAME,
-    FruitRenderer,
-    RenderingUnavailable,
-    build_visual_spec,
-    fruit_meshes,
-    render_still,
-    render_trial,
-)
+from edgecut.sim.render import FruitRenderer, RenderingUnavailable, render_still, render_trial
+from edgecut.sim.visual import CAMERA_NAME, build_visual_spec, fruit_meshes
 from edgecut.trial import TrialRecord, run_trial
 
 Image = pytest.importorskip("PIL.Image", reason="writing images needs Pillow")

@@ -352,7 +352,7 @@ def test_a_failed_write_touches_nothing(
     def full_disk(src: Any, dst: Any) -> None:
         raise OSError(28, "No space left on device")
 
-    monkeypatch.setattr("edgecut.store.os.replace", full_disk)
+    monkeypatch.setattr("edgecut.store.atomic.os.replace", full_disk)
     with pytest.raises(StoreWriteError, match=r"episode_000002\.parquet.*No space left"):
         store.write(2, records[2])
     with pytest.raises(StoreWriteError, match="No space left"):

@@ -22,40 +22,27 @@ In the control loop::
 
 from __future__ import annotations
 
-from edgecut.medium.classifier import FORMAT, FORMAT_VERSION, MediumClassifier, OnlineMedium
+from edgecut.medium.classifier import MediumClassifier, OnlineMedium
+from edgecut.medium.dataset import N_SNAPSHOTS, XY, SnapshotDataset, SummaryStatistics
 from edgecut.medium.evaluation import (
-    Confusion,
     CSelection,
-    DetectionLatency,
     Evaluation,
     Fold,
-    Metrics,
     ProtocolResult,
-    Reliability,
-    compute_metrics,
-    detection_latency,
     evaluate,
     grouped_kfold,
     paper_protocol,
-    reliability,
     select_C,
-    table_markdown,
     trial_beliefs,
 )
 from edgecut.medium.features import (
     FEATURE_MAPS,
-    LABELS,
     MEDIUM_NAMES,
-    N_SNAPSHOTS,
-    XY,
     FeatureMap,
     PaperFeatures,
     ResidualFeatures,
-    SnapshotDataset,
-    SummaryStatistics,
     WindowFeatures,
     make_feature_map,
-    window_rows,
 )
 from edgecut.medium.filters import (
     FILTERS,
@@ -65,6 +52,18 @@ from edgecut.medium.filters import (
     PassThroughFilter,
     make_filter,
 )
+from edgecut.medium.io import FORMAT, FORMAT_VERSION
+from edgecut.medium.metrics import (
+    Confusion,
+    DetectionLatency,
+    Metrics,
+    Reliability,
+    compute_metrics,
+    detection_latency,
+    reliability,
+    table_markdown,
+)
+from edgecut.medium.rows import LABELS, window_rows
 
 __all__ = [
     "FEATURE_MAPS",

@@ -2,22 +2,15 @@
 
 - :class:`Pose`, :class:`RobotState`, :class:`Robot`: what a robot (real or simulated)
   reports and offers a controller.
-- :class:`ArmModel`: FK, Jacobian and damped-least-squares IK of any arm in a MuJoCo model.
+- :class:`ArmModel`: FK, Jacobian and damped-least-squares IK of any arm in a MuJoCo model
+  (its FK/Jacobian core in :mod:`edgecut.robot.kinematics`).
+- :func:`load_urdf_spec`, :func:`read_urdf_limits`: URDF loading (:mod:`edgecut.robot.urdf`).
 - :func:`pr2_spec`, :func:`pr2_right_arm`: the PR2 right arm from its packaged URDF.
 """
 
 from __future__ import annotations
 
-from edgecut.robot.arm import (
-    DEFAULT_DAMPING,
-    DEFAULT_POSTURE_GAIN,
-    ArmModel,
-    IKResult,
-    UrdfJointLimits,
-    load_urdf_spec,
-    read_urdf_limits,
-    velocity_limit_numeric_name,
-)
+from edgecut.robot.arm import DEFAULT_DAMPING, DEFAULT_POSTURE_GAIN, ArmModel, IKResult
 from edgecut.robot.base import Pose, Robot, RobotState
 from edgecut.robot.pr2 import (
     PR2_DEFAULT_POSTURE,
@@ -35,6 +28,12 @@ from edgecut.robot.pr2 import (
     pr2_right_arm,
     pr2_spec,
     pr2_urdf_text,
+)
+from edgecut.robot.urdf import (
+    UrdfJointLimits,
+    load_urdf_spec,
+    read_urdf_limits,
+    velocity_limit_numeric_name,
 )
 
 __all__ = [

@@ -18,7 +18,8 @@ from typing import Final
 import mujoco
 import numpy as np
 
-from edgecut.robot.arm import ArmModel, UrdfJointLimits, load_urdf_spec, read_urdf_limits
+from edgecut.robot.arm import ArmModel
+from edgecut.robot.urdf import UrdfJointLimits, load_urdf_spec, read_urdf_limits
 
 __all__ = [
     "PR2_DEFAULT_POSTURE",
@@ -136,7 +137,7 @@ def pr2_spec() -> mujoco.MjSpec:
       roll and wrist roll continuous, i.e. unlimited), damping, and effort limits in
       ``actfrcrange`` with ``actfrclimited`` on (30 N·m proximal, 10 N·m wrist);
     - velocity limits as numerics ``"<joint>/velocity_limit"`` (see
-      :func:`~edgecut.robot.arm.velocity_limit_numeric_name`) and in
+      :func:`~edgecut.robot.urdf.velocity_limit_numeric_name`) and in
       :data:`PR2_VELOCITY_LIMITS`;
     - ``gravcomp = 1`` on ``r_shoulder_pan_link`` and every body below it, modelling the
       PR2's spring counterbalance as perfect (a passive force, so it never shows in the

@@ -10,15 +10,17 @@
 
 from __future__ import annotations
 
+from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.sim.demonstrator import (
     Demonstration,
     load_demonstration_csv,
     scripted_demonstration,
 )
-from edgecut.sim.env import CuttingEnv, GroundTruth, Outcome, build_world_spec
+from edgecut.sim.env import CuttingEnv
 from edgecut.sim.fruit import Fruit, FruitSampler, MediumProperties
-from edgecut.robot.knife import PARING_KNIFE, Knife
+from edgecut.sim.outcome import GroundTruth, Outcome
 from edgecut.sim.tissue import TissueModel, TissueSample
+from edgecut.sim.world import build_world_spec
 
 __all__ = [
     "PARING_KNIFE",

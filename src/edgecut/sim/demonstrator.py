@@ -31,8 +31,8 @@ import numpy as np
 from edgecut._validation import as_finite_array
 from edgecut.config import DemonstrationConfig, FruitConfig
 from edgecut.exceptions import InvalidValueError, ShapeError
-from edgecut.sim.fruit import Fruit
 from edgecut.robot.knife import PARING_KNIFE, Knife
+from edgecut.sim.fruit import Fruit
 
 __all__ = ["Demonstration", "scripted_demonstration", "load_demonstration_csv", "CSV_COLUMNS"]
 

@@ -19,15 +19,14 @@ steps of ``physics.timestep`` (1 ms); in every physics step
 
 The arm bodies carry ``gravcomp="1"``: the PR2's spring counterbalance (reference
 README); ``physics.spring_residual`` adds the small torque an imperfect spring leaves on
-shoulder lift and elbow flex. Ground truth (:class:`GroundTruth`) is kept beside the
-:class:`~edgecut.robot.RobotState` in :attr:`CuttingEnv.truth` and never enters it.
+shoulder lift and elbow flex. Ground truth (:class:`~edgecut.sim.outcome.GroundTruth`)
+is kept beside the :class:`~edgecut.robot.RobotState` in :attr:`CuttingEnv.truth` and
+never enters it. The world model is :func:`~edgecut.sim.world.build_world_spec`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Literal
 
 import mujoco
 import numpy as np
@@ -37,108 +36,16 @@ from edgecut._validation import as_array
 from edgecut.config import Scenario
 from edgecut.exceptions import InvalidValueError, ShapeError, SimulationDiverged, StateError
 from edgecut.robot import ArmModel, Pose, RobotState
-from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS, pr2_spec
+from edgecut.robot.knife import PARING_KNIFE, Knife
+from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
 from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
 from edgecut.sim.fruit import AIR, MEDIUM_NAMES, Fruit, FruitSampler
-from edgecut.robot.knife import PARING_KNIFE, Knife
+from edgecut.sim.outcome import GroundTruth, Outcome
 from edgecut.sim.tissue import TissueModel
+from edgecut.sim.world import EDGE_SITE, KNIFE_BODY, ROOT_BODY, TOOL_SITE, build_world_spec
 
-__all__ = ["GroundTruth", "Outcome", "OutcomeKind", "CuttingEnv", "build_world_spec"]
-
-OutcomeKind = Literal["success", "stuck_in_peel", "segment_torn", "aborted"]
-TOOL_SITE = "r_gripper_tool_frame"
-ROOT_BODY = "torso_lift_link"
-KNIFE_BODY = "knife"
-EDGE_SITE = "knife_edge"
-
-
-@dataclass(frozen=True)
-class GroundTruth:
-    """What the simulator knows and a controller must not: the blade against the fruit.
-
-    Attributes:
-        medium: Medium of the edge at the end of the tick ("air", "pulp", "peel"): "peel" if
-            any part of the edge is in the peel.
-        peel_depth: Deepest peel penetration of the edge during the tick (m, >= 0).
-        pulp_margin: Distance of the edge's middle inside the boundary at the tick's end (m).
-        peel_fraction: Fraction of the edge in the peel at the tick's end.
-        force: (3,) tissue force on the blade at the tick's end, root frame (N).
-        max_force: Largest tissue force magnitude during the tick (N).
-        edge_position: (3,) middle of the edge (m).
-        edge_depth: Signed distance (m) to the boundary of the edge sample nearest the peel
-            at the tick's end: positive inside the peel, negative inside the pulp.
-    """
-
-    medium: str
-    peel_depth: float
-    pulp_margin: float
-    peel_fraction: float
-    force: np.ndarray
-    max_force: float
-    edge_position: np.ndarray
-    edge_depth: float = math.nan
-
-
-@dataclass(frozen=True)
-class Outcome:
-    """How a trial ended.
-
-    Attributes:
-        kind: ``success``, ``stuck_in_peel``, ``segment_torn`` or ``aborted``.
-        time: Time of the decisive event (s since reset).
-        reason: One sentence with the numbers that decided it.
-    """
-
-    kind: OutcomeKind
-    time: float
-    reason: str
-
-    @property
-    def success(self) -> bool:
-        """Whether the segment came out intact."""
-        return self.kind == "success"
-
-
-def build_world_spec(knife: Knife = PARING_KNIFE) -> mujoco.MjSpec:
-    """The physics world: the PR2 arm with a knife at its tool frame and a motor per joint.
-
-    The fruit has no MuJoCo geometry in the physics model: it acts only through the tissue
-    law's force, so one compiled model serves every fruit.
-    """
-    spec = pr2_spec()
-    wrist = spec.body("r_wrist_roll_link")
-    body = wrist.add_body(name=KNIFE_BODY, pos=[0.18, 0.0, 0.0])
-    blade_center = [
-        knife.blade_start + 0.5 * knife.blade_length,
-        0.0,
-        -knife.edge_offset + 0.5 * knife.blade_width,
-    ]
-    body.add_geom(
-        name="blade",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.5 * knife.blade_length, 0.5 * knife.blade_thickness, 0.5 * knife.blade_width],
-        pos=blade_center,
-        contype=0,
-        conaffinity=0,
-        mass=0.6 * knife.mass,
-        rgba=[0.8, 0.82, 0.85, 1.0],
-    )
-    body.add_geom(
-        name="handle",
-        type=mujoco.mjtGeom.mjGEOM_BOX,
-        size=[0.045, 0.007, 0.011],
-        pos=[knife.blade_start - 0.045, 0.0, 0.0],
-        contype=0,
-        conaffinity=0,
-        mass=0.4 * knife.mass,
-        rgba=[0.25, 0.15, 0.08, 1.0],
-    )
-    body.add_site(name=EDGE_SITE, pos=list(knife.edge_mid_in_tool), size=[0.002, 0.0, 0.0])
-    for name in PR2_ARM_JOINTS:
-        act = spec.add_actuator(name=f"{name}_motor", target=name)
-        act.trntype = mujoco.mjtTrn.mjTRN_JOINT
-    return spec
+__all__ = ["CuttingEnv"]
 
 
 class CuttingEnv:

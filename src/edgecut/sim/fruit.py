@@ -31,8 +31,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
-from edgecut.media import AIR, MEDIUM_NAMES, PEEL, PULP
 from edgecut.config import FruitConfig, MediumConfig, OutcomeConfig, Scenario
+from edgecut.media import AIR, MEDIUM_NAMES, PEEL, PULP
 
 __all__ = [
     "AIR",

@@ -1,0 +1,143 @@
+"""What the store knows of each trial without decoding its frames, and its counts.
+
+:class:`EpisodeInfo` (the per-trial fields of one stored trial), :class:`StoreSummary`
+(counts over a store), and the in-memory entry of one data file, read from its Parquet
+metadata.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from edgecut.store.errors import CorruptTrialError
+from edgecut.store.records import _float_from_json, _meta_of_schema, _snapshots_of
+
+__all__ = ["EpisodeInfo", "StoreSummary"]
+
+
+@dataclass(frozen=True)
+class EpisodeInfo:
+    """The per-trial fields of a stored trial, read without decoding its frames.
+
+    Attributes:
+        index: Episode (trial) index.
+        length: Number of ticks.
+        seed: Trial seed.
+        mode: ``"paper"``, ``"continuous"`` or ``"recorded"`` (imported).
+        controller: Controller name.
+        outcome: Outcome kind.
+        outcome_time: Time of the decisive event (s).
+        reason: Why.
+        label: ``"peel"`` or ``"pulp"`` (``""`` for an unlabelled recording).
+        config_hash: Scenario hash.
+        snapshot_ticks: (24,) tick of each snapshot (-1 where missing), read-only.
+        snapshots: (24, n_joints) efforts at the snapshots (N·m, NaN where missing),
+            read-only.
+        path: The trial's data file.
+    """
+
+    index: int
+    length: int
+    seed: int
+    mode: str
+    controller: str
+    outcome: str
+    outcome_time: float
+    reason: str
+    label: str
+    config_hash: str
+    snapshot_ticks: np.ndarray
+    snapshots: np.ndarray
+    path: Path
+
+
+@dataclass(frozen=True)
+class StoreSummary:
+    """Counts over a store.
+
+    Attributes:
+        root: The store's directory.
+        n_trials: Trials stored (corrupt files excluded).
+        total_frames: Ticks over all trials.
+        outcomes: Trials per outcome kind.
+        labels: Trials per label.
+        controllers: Trials per controller name.
+        success_rate: Fraction of trials with outcome ``success`` (NaN when empty).
+        config_hash: The store's scenario hash (``None`` if it has none).
+        corrupt: Paths of the corrupt files skipped.
+    """
+
+    root: Path
+    n_trials: int
+    total_frames: int
+    outcomes: dict[str, int]
+    labels: dict[str, int]
+    controllers: dict[str, int]
+    success_rate: float
+    config_hash: str | None
+    corrupt: tuple[Path, ...]
+
+
+@dataclass
+class _Episode:
+    """What the store keeps in memory of one trial's data file."""
+
+    index: int
+    path: Path
+    length: int
+    offset: int
+    meta: dict[str, Any]
+
+    def info(self) -> EpisodeInfo:
+        ticks, snaps = _snapshots_of(self.meta)
+        ticks.flags.writeable = False
+        snaps.flags.writeable = False
+        return EpisodeInfo(
+            index=self.index,
+            length=self.length,
+            seed=int(self.meta["seed"]),
+            mode=str(self.meta["mode"]),
+            controller=str(self.meta["controller"]),
+            outcome=str(self.meta["outcome"]),
+            outcome_time=_float_from_json(self.meta["outcome_time"]),
+            reason=str(self.meta["reason"]),
+            label=str(self.meta["label"]),
+            config_hash=str(self.meta["config_hash"]),
+            snapshot_ticks=ticks,
+            snapshots=snaps,
+            path=self.path,
+        )
+
+
+def _load_episode(index: int, path: Path) -> _Episode:
+    try:
+        md = pq.read_metadata(path)
+    except (OSError, pa.ArrowException) as exc:
+        raise CorruptTrialError(f"{str(path)!r} is truncated or not Parquet: {exc}") from None
+    meta = _meta_of_schema(md.schema.to_arrow_schema(), path)
+    if meta.get("episode_index") != index:
+        raise CorruptTrialError(
+            f"{str(path)!r} holds episode {meta.get('episode_index')!r}, not {index}"
+        )
+    if md.num_rows < 1:
+        raise CorruptTrialError(f"{str(path)!r} has no frames")
+    offset = None
+    if md.num_row_groups == 1:
+        rg = md.row_group(0)
+        for j in range(rg.num_columns):
+            col = rg.column(j)
+            if col.path_in_schema == "index" and col.statistics is not None:
+                if col.statistics.has_min_max:
+                    offset = int(col.statistics.min)
+    if offset is None:
+        try:
+            offset = int(pq.read_table(path, columns=["index"]).column(0)[0].as_py())
+        except (OSError, pa.ArrowException, KeyError, IndexError) as exc:
+            raise CorruptTrialError(f"{str(path)!r}: cannot read its index column: {exc}") from None
+    return _Episode(index, path, int(md.num_rows), offset, meta)

@@ -1,0 +1,164 @@
+"""The LeRobot v3 side of the layout: paths, ``meta/episodes``, ``meta/tasks`` and features.
+
+The constants name the LeRobot v3 files of a store; the functions give the bytes of its
+episodes and tasks tables and the ``features`` of its ``meta/info.json``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from edgecut.media import MEDIUM_NAMES
+from edgecut.store.atomic import _parquet_bytes
+from edgecut.store.episodes import _Episode
+from edgecut.store.records import _float_from_json, _snapshots_of
+
+__all__ = [
+    "CHUNKS_SIZE",
+    "CODEBASE_VERSION",
+    "DATA_PATH",
+    "EPISODES_PATH",
+    "INFO_PATH",
+    "POSE_NAMES",
+    "TASK",
+    "TASKS_PATH",
+    "XYZ_NAMES",
+]
+
+CODEBASE_VERSION = "v3.0"
+"""The LeRobot dataset format version the layout follows."""
+CHUNKS_SIZE = 1000
+"""Data files per ``data/chunk-NNN`` directory (LeRobot's default)."""
+DATA_PATH = "data/chunk-{chunk_index:03d}/episode_{file_index:06d}.parquet"
+"""``info.json``'s ``data_path``; ``file_index`` is the episode index."""
+EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
+TASKS_PATH = "meta/tasks.parquet"
+INFO_PATH = "meta/info.json"
+TASK = "scoop a fruit segment, cutting along the boundary between pulp and peel"
+"""The one LeRobot task of every episode."""
+POSE_NAMES = ("x", "y", "z", "qw", "qx", "qy", "qz")
+XYZ_NAMES = ("x", "y", "z")
+_JOINT_COLUMNS = ("observation.state", "observation.velocity", "observation.effort", "action")
+_POSE_COLUMNS = ("observation.tool_pose", "nominal_pose", "commanded_pose")
+_XYZ_COLUMNS = ("offset", "truth.force", "truth.edge")
+
+
+def _offsets(lengths: Mapping[int, int]) -> dict[int, int]:
+    out: dict[int, int] = {}
+    total = 0
+    for i in sorted(lengths):
+        out[i] = total
+        total += lengths[i]
+    return out
+
+
+def _episodes_bytes(episodes: list[_Episode]) -> bytes:
+    offsets = _offsets({e.index: e.length for e in episodes})
+    idx = [e.index for e in episodes]
+    snapshots = [_snapshots_of(e.meta)[1] for e in episodes]
+
+    def ints(values: Iterable[int]) -> pa.Array:
+        return pa.array(list(values), type=pa.int64())
+
+    def strs(key: str) -> pa.Array:
+        return pa.array([str(e.meta[key]) for e in episodes], type=pa.string())
+
+    table = pa.table(
+        {
+            "episode_index": ints(idx),
+            "tasks": pa.array([[TASK] for _ in episodes], type=pa.list_(pa.string())),
+            "length": ints(e.length for e in episodes),
+            "data/chunk_index": ints(i // CHUNKS_SIZE for i in idx),
+            "data/file_index": ints(idx),
+            "dataset_from_index": ints(offsets[e.index] for e in episodes),
+            "dataset_to_index": ints(offsets[e.index] + e.length for e in episodes),
+            "meta/episodes/chunk_index": ints(0 for _ in episodes),
+            "meta/episodes/file_index": ints(0 for _ in episodes),
+            "label": strs("label"),
+            "outcome": strs("outcome"),
+            "outcome_time": pa.array(
+                [_float_from_json(e.meta["outcome_time"]) for e in episodes], type=pa.float64()
+            ),
+            "reason": strs("reason"),
+            "seed": ints(int(e.meta["seed"]) for e in episodes),
+            "controller": strs("controller"),
+            "mode": strs("mode"),
+            "config_hash": strs("config_hash"),
+            "snapshot_ticks": pa.array(
+                [[int(v) for v in e.meta["snapshot_ticks"]] for e in episodes],
+                type=pa.list_(pa.int64()),
+            ),
+            "snapshots": pa.array(
+                [snaps.ravel().tolist() for snaps in snapshots], type=pa.list_(pa.float64())
+            ),
+            "n_joints": ints(snaps.shape[1] for snaps in snapshots),
+        }
+    )
+    return _parquet_bytes(table)
+
+
+def _tasks_bytes() -> bytes:
+    # pandas metadata makes ``pd.read_parquet`` index the table by task, as LeRobot expects.
+    pandas_meta = {
+        "index_columns": ["task"],
+        "column_indexes": [
+            {
+                "name": None,
+                "field_name": None,
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": {"encoding": "UTF-8"},
+            }
+        ],
+        "columns": [
+            {
+                "name": "task_index",
+                "field_name": "task_index",
+                "pandas_type": "int64",
+                "numpy_type": "int64",
+                "metadata": None,
+            },
+            {
+                "name": "task",
+                "field_name": "task",
+                "pandas_type": "unicode",
+                "numpy_type": "object",
+                "metadata": None,
+            },
+        ],
+        "creator": {"library": "edgecut"},
+        "pandas_version": "2.0.0",
+    }
+    table = pa.table(
+        {"task_index": pa.array([0], type=pa.int64()), "task": pa.array([TASK])}
+    ).replace_schema_metadata({b"pandas": json.dumps(pandas_meta).encode()})
+    return _parquet_bytes(table)
+
+
+def _features(schema: pa.Schema, joint_names: Sequence[str]) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for field in schema:
+        typ = field.type
+        if pa.types.is_fixed_size_list(typ):
+            dtype = np.dtype(typ.value_type.to_pandas_dtype()).name
+            shape = [int(typ.list_size)]
+        else:
+            dtype = np.dtype(typ.to_pandas_dtype()).name
+            shape = [1]
+        names: Any = None
+        if field.name in _JOINT_COLUMNS:
+            names = list(joint_names) if len(joint_names) == shape[0] else None
+        elif field.name in _POSE_COLUMNS and shape[0] == len(POSE_NAMES):
+            names = list(POSE_NAMES)
+        elif field.name in _XYZ_COLUMNS and shape[0] == 3:
+            names = list(XYZ_NAMES)
+        feature: dict[str, Any] = {"dtype": dtype, "shape": shape, "names": names}
+        if field.name == "truth.medium":
+            feature["info"] = {"codes": list(MEDIUM_NAMES)}
+        out[field.name] = feature
+    return out

@@ -1,0 +1,214 @@
+"""A trial record <-> the Arrow table of its data file, and the per-trial JSON metadata.
+
+A data file is self-contained: its columns are the per-tick arrays and its Parquet
+key-value metadata (:data:`TRIAL_META_KEY`) carries the per-trial fields as JSON.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from edgecut.exceptions import InvalidValueError, ShapeError
+from edgecut.store.atomic import _parquet_bytes
+from edgecut.store.errors import CorruptTrialError
+from edgecut.trial import TrialRecord
+
+__all__ = ["FORMAT_VERSION", "TRIAL_META_KEY"]
+
+FORMAT_VERSION = 1
+"""Version of the store's own metadata (``meta/edgecut.json`` and the per-trial JSON)."""
+TRIAL_META_KEY = b"edgecut.trial"
+"""Parquet key-value metadata key of a data file's per-trial JSON."""
+
+# (TrialRecord attribute, data column); order is the column order of a data file.
+_TICK_COLUMNS: tuple[tuple[str, str], ...] = (
+    ("q", "observation.state"),
+    ("dq", "observation.velocity"),
+    ("effort", "observation.effort"),
+    ("q_target", "action"),
+    ("tool", "observation.tool_pose"),
+    ("nominal", "nominal_pose"),
+    ("commanded", "commanded_pose"),
+    ("offset", "offset"),
+    ("belief", "belief"),
+)
+
+
+def _jsonable(value: Any) -> Any:
+    """A JSON-safe copy: numpy to Python, NaN to None, ±inf to "Infinity" / "-Infinity"."""
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, (bool, np.bool_)):
+        return bool(value)
+    if isinstance(value, (int, np.integer)):
+        return int(value)
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isfinite(v):
+            return v
+        if math.isinf(v):
+            return "Infinity" if v > 0 else "-Infinity"
+        return None
+    if value is None or isinstance(value, str):
+        return value
+    return str(value)
+
+
+def _float_from_json(value: Any) -> float:
+    if value is None:
+        return math.nan
+    if isinstance(value, str):
+        return {"Infinity": math.inf, "-Infinity": -math.inf}.get(value, math.nan)
+    return float(value)
+
+
+def _snapshots_of(meta: Mapping[str, Any]) -> tuple[np.ndarray, np.ndarray]:
+    """The (m,) snapshot ticks and (m, k) snapshots of a trial's JSON (``None`` is NaN)."""
+    ticks = np.array([int(v) for v in meta["snapshot_ticks"]], dtype=np.int64)
+    rows = meta["snapshots"]
+    width = len(rows[0]) if rows else 0
+    snaps = np.array(
+        [[_float_from_json(v) for v in row] for row in rows], dtype=np.float64
+    ).reshape(len(rows), width)
+    return ticks, snaps
+
+
+def _trial_meta(index: int, record: TrialRecord) -> dict[str, Any]:
+    return {
+        "format_version": FORMAT_VERSION,
+        "episode_index": int(index),
+        "seed": int(record.seed),
+        "mode": str(record.mode),
+        "controller": str(record.controller),
+        "outcome": str(record.outcome),
+        "outcome_time": _jsonable(float(record.outcome_time)),
+        "reason": str(record.reason),
+        "label": str(record.label),
+        "config_hash": str(record.config_hash),
+        "snapshot_ticks": [int(v) for v in np.asarray(record.snapshot_ticks).ravel()],
+        "snapshots": _jsonable(np.asarray(record.snapshots, dtype=np.float64)),
+        "truth": list(record.truth),
+        "events": _jsonable(list(record.events)),
+    }
+
+
+def _check_record(record: TrialRecord, what: str) -> int:
+    """Validate a record's shapes before anything is written; return its tick count."""
+    if not isinstance(record, TrialRecord):
+        raise InvalidValueError(f"{what} must be a TrialRecord; got {type(record).__name__}")
+    t = np.asarray(record.t)
+    if t.ndim != 1 or len(t) == 0:
+        raise ShapeError(f"{what}.t must have shape (n,) with n >= 1; got shape {t.shape}")
+    n = len(t)
+    for attr, _ in _TICK_COLUMNS:
+        a = np.asarray(getattr(record, attr))
+        if a.shape[:1] != (n,) or a.ndim > 2 or (a.ndim == 2 and a.shape[1] == 0):
+            raise ShapeError(
+                f"{what}.{attr} must have shape ({n},) or ({n}, k), one row per tick; "
+                f"got shape {a.shape}"
+            )
+    for key, arr in record.truth.items():
+        a = np.asarray(arr)
+        if a.shape[:1] != (n,) or a.ndim > 2:
+            raise ShapeError(
+                f"{what}.truth[{key!r}] must have shape ({n},) or ({n}, k); got shape {a.shape}"
+            )
+    ticks = np.asarray(record.snapshot_ticks)
+    snaps = np.asarray(record.snapshots)
+    if ticks.ndim != 1 or snaps.ndim != 2 or snaps.shape[0] != len(ticks):
+        raise ShapeError(
+            f"{what}.snapshots must have shape (m, k) and snapshot_ticks shape (m,); got "
+            f"{snaps.shape} and {ticks.shape}"
+        )
+    return n
+
+
+def _column(arr: np.ndarray) -> pa.Array:
+    a = np.ascontiguousarray(arr)
+    if a.ndim == 1:
+        return pa.array(a)
+    return pa.FixedSizeListArray.from_arrays(pa.array(a.reshape(-1)), a.shape[1])
+
+
+def _encode(index: int, record: TrialRecord, offset: int) -> bytes:
+    """The Parquet bytes of one trial's data file."""
+    n = len(record.t)
+    frames = np.arange(n, dtype=np.int64)
+    columns: dict[str, pa.Array] = {
+        "timestamp": _column(np.asarray(record.t, dtype=np.float64)),
+        "frame_index": pa.array(frames),
+        "episode_index": pa.array(np.full(n, index, dtype=np.int64)),
+        "index": pa.array(frames + offset),
+        "task_index": pa.array(np.zeros(n, dtype=np.int64)),
+    }
+    for attr, name in _TICK_COLUMNS:
+        columns[name] = _column(np.asarray(getattr(record, attr)))
+    for key, arr in record.truth.items():
+        columns[f"truth.{key}"] = _column(np.asarray(arr))
+    meta = json.dumps(_trial_meta(index, record), allow_nan=False)
+    table = pa.table(columns).replace_schema_metadata({TRIAL_META_KEY: meta.encode()})
+    return _parquet_bytes(table)
+
+
+def _to_numpy(col: pa.ChunkedArray) -> np.ndarray:
+    arr = col.combine_chunks()
+    if pa.types.is_fixed_size_list(arr.type):
+        width = arr.type.list_size
+        flat = arr.flatten().to_numpy(zero_copy_only=False)
+        return np.array(flat, copy=True).reshape(-1, width)
+    return np.array(arr.to_numpy(zero_copy_only=False), copy=True)
+
+
+def _decode(table: pa.Table, path: Path) -> TrialRecord:
+    meta = _meta_of_schema(table.schema, path)
+    get = table.column
+    truth = {key: _to_numpy(get(f"truth.{key}")) for key in meta["truth"]}
+    ticks, snaps = _snapshots_of(meta)
+    arrays = {attr: _to_numpy(get(name)) for attr, name in _TICK_COLUMNS}
+    return TrialRecord(
+        seed=int(meta["seed"]),
+        mode=str(meta["mode"]),
+        controller=str(meta["controller"]),
+        t=_to_numpy(get("timestamp")),
+        snapshot_ticks=ticks,
+        snapshots=snaps,
+        outcome=str(meta["outcome"]),
+        outcome_time=_float_from_json(meta["outcome_time"]),
+        reason=str(meta["reason"]),
+        label=str(meta["label"]),
+        truth=truth,
+        events=list(meta["events"]),
+        config_hash=str(meta["config_hash"]),
+        **arrays,
+    )
+
+
+def _meta_of_schema(schema: pa.Schema, path: Path) -> dict[str, Any]:
+    raw = (schema.metadata or {}).get(TRIAL_META_KEY)
+    if raw is None:
+        raise CorruptTrialError(
+            f"{str(path)!r} is not an edgecut trial file: its Parquet metadata has no "
+            f"{TRIAL_META_KEY.decode()!r} entry"
+        )
+    try:
+        meta = json.loads(raw)
+    except ValueError as exc:
+        raise CorruptTrialError(f"{str(path)!r}: the trial metadata is not JSON ({exc})") from None
+    version = meta.get("format_version") if isinstance(meta, dict) else None
+    if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+        raise CorruptTrialError(
+            f"{str(path)!r}: trial metadata format_version must be 1..{FORMAT_VERSION}; "
+            f"got {version!r}"
+        )
+    return meta

@@ -1,0 +1,245 @@
+"""Import of trials from a rosbag2 bag (directory, ``.mcap`` or ``.db3`` file)."""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from edgecut.robot.pr2 import PR2_JOINT_NAMES
+from edgecut.store.errors import ImportFormatError
+from edgecut.store.records import _float_from_json
+from edgecut.store.rosbag_export import _JOINT_STATE, _STRING, _TOPICS, _typestore
+from edgecut.store.snapshots import _snapshots, equal_time_snapshot_ticks
+from edgecut.trial import TrialRecord
+
+__all__ = ["import_rosbag"]
+
+
+def import_rosbag(
+    path: str | os.PathLike[str],
+    joint_names: Sequence[str] | None = None,
+    *,
+    topic: str | None = None,
+    label: str | None = None,
+    outcome: str | None = None,
+) -> list[TrialRecord]:
+    """Read trials from a rosbag2 bag (directory, ``.mcap`` or ``.db3`` file).
+
+    The joint states (``sensor_msgs/msg/JointState``, on ``topic``, else ``/joint_states``,
+    else the bag's only JointState topic) give ``t``, ``q``, ``dq`` and the efforts. A bag
+    written by :func:`export_rosbag` is split into its trials at the ``/edgecut/trial``
+    messages, whose JSON restores the label, outcome, seed, snapshot ticks and events, and
+    its other topics restore ``q_target``, the poses, the offset and the belief. In any
+    other bag the whole recording is one trial; what it lacks is NaN, ``label`` and
+    ``outcome`` come from the arguments (default ``""`` and ``"unknown"``), and the
+    24-snapshot trace samples the efforts at 24 equally spaced times
+    (:func:`equal_time_snapshot_ticks`). Times are relative to the trial's first joint
+    state (header stamp, or the bag's receive time where the stamp is zero), in s.
+
+    Args:
+        path: The bag.
+        joint_names: Joints to read, in this order; default: the names of the bag's
+            metadata, else the PR2 right arm's if all present, else every joint of the
+            first message.
+        topic: The JointState topic.
+        label: Label of a trial without ``/edgecut/trial`` metadata.
+        outcome: Outcome of a trial without metadata.
+
+    Returns:
+        The trials, in the bag's order.
+
+    Raises:
+        ImportFormatError: If the bag has no JointState topic, its messages carry no
+            efforts, or a joint is missing; the file and topic are named.
+    """
+    from rosbags.rosbag2 import Reader, ReaderError
+
+    src = Path(path)
+    ts = _typestore()
+    try:
+        reader = Reader(src)
+        reader.open()
+    except (ReaderError, OSError, ValueError) as exc:
+        raise ImportFormatError(f"cannot read bag {str(src)!r}: {exc}") from None
+    try:
+        conns = list(reader.connections)
+        js_topics = sorted({c.topic for c in conns if c.msgtype == _JOINT_STATE})
+        if topic is None:
+            if _TOPICS["joint_states"] in js_topics:
+                topic = _TOPICS["joint_states"]
+            elif len(js_topics) == 1:
+                topic = js_topics[0]
+            else:
+                raise ImportFormatError(
+                    f"bag {str(src)!r}: "
+                    + (
+                        f"no {_JOINT_STATE} topic (topics: {sorted({c.topic for c in conns})})"
+                        if not js_topics
+                        else f"several {_JOINT_STATE} topics {js_topics}; pass topic="
+                    )
+                )
+        elif topic not in js_topics:
+            raise ImportFormatError(
+                f"bag {str(src)!r} has no {_JOINT_STATE} topic {topic!r}; its JointState "
+                f"topics: {js_topics}"
+            )
+        wanted = {topic} | {
+            _TOPICS[k]
+            for k in ("joint_command", "tool_pose", "nominal_pose", "commanded_pose", "offset")
+            + ("belief", "trial")
+        }
+        use = [c for c in conns if c.topic in wanted]
+        segments: list[_Segment] = []
+        current = _Segment(None)
+        for conn, stamp, raw in reader.messages(connections=use):
+            msg = ts.deserialize_cdr(raw, conn.msgtype)
+            if conn.topic == _TOPICS["trial"] and conn.msgtype == _STRING:
+                if current.joint_states:
+                    segments.append(current)
+                try:
+                    meta = json.loads(msg.data)
+                except ValueError as exc:
+                    raise ImportFormatError(
+                        f"bag {str(src)!r}: a {_TOPICS['trial']} message is not JSON ({exc})"
+                    ) from None
+                if not isinstance(meta, dict):
+                    raise ImportFormatError(
+                        f"bag {str(src)!r}: a {_TOPICS['trial']} message is not a JSON object"
+                    )
+                current = _Segment(meta)
+            elif conn.topic == topic:
+                current.joint_states.append((_stamp_ns(msg, stamp), msg))
+            else:
+                current.extra.setdefault(conn.topic, {})[_stamp_ns(msg, stamp)] = msg
+        if current.joint_states:
+            segments.append(current)
+    finally:
+        reader.close()
+    if not segments:
+        raise ImportFormatError(f"bag {str(src)!r}: topic {topic!r} has no messages")
+    return [_segment_record(seg, src, topic, joint_names, label, outcome) for seg in segments]
+
+
+class _Segment:
+    def __init__(self, meta: dict[str, Any] | None) -> None:
+        self.meta = meta
+        self.joint_states: list[tuple[int, Any]] = []
+        self.extra: dict[str, dict[int, Any]] = {}
+
+
+def _stamp_ns(msg: Any, receive_ns: int) -> int:
+    header = getattr(msg, "header", None)
+    if header is None:
+        return int(receive_ns)
+    ns = int(header.stamp.sec) * 1_000_000_000 + int(header.stamp.nanosec)
+    return ns if ns > 0 else int(receive_ns)
+
+
+def _pick_joints(
+    names: Sequence[str], wanted: Sequence[str] | None, src: Path, topic: str
+) -> list[int]:
+    names = list(names)
+    if wanted is None:
+        if all(j in names for j in PR2_JOINT_NAMES):
+            wanted = PR2_JOINT_NAMES
+        else:
+            return list(range(len(names)))
+    missing = [j for j in wanted if j not in names]
+    if missing:
+        raise ImportFormatError(
+            f"bag {str(src)!r}, topic {topic!r}: joints {missing} are not in the JointState "
+            f"messages (names: {names})"
+        )
+    return [names.index(j) for j in wanted]
+
+
+def _segment_record(
+    seg: _Segment,
+    src: Path,
+    topic: str,
+    joint_names: Sequence[str] | None,
+    label: str | None,
+    outcome: str | None,
+) -> TrialRecord:
+    meta = seg.meta or {}
+    wanted = joint_names if joint_names is not None else meta.get("joint_names")
+    cols_of: dict[tuple[str, ...], list[int]] = {}
+    n = len(seg.joint_states)
+    stamps = np.array([s for s, _ in seg.joint_states], dtype=np.int64)
+    rows_q, rows_dq, rows_e = [], [], []
+    for k, (_, msg) in enumerate(seg.joint_states):
+        key = tuple(msg.name)
+        cols = cols_of.get(key)
+        if cols is None:
+            cols = cols_of[key] = _pick_joints(key, wanted, src, topic)
+        effort = np.asarray(msg.effort, dtype=np.float64)
+        if len(effort) != len(key):
+            raise ImportFormatError(
+                f"bag {str(src)!r}, topic {topic!r}: JointState message {k} carries "
+                f"{len(effort)} efforts for {len(key)} joints; edgecut needs the joint "
+                "efforts (record them, e.g. the PR2's /joint_states)"
+            )
+        pos = np.asarray(msg.position, dtype=np.float64)
+        vel = np.asarray(msg.velocity, dtype=np.float64)
+        rows_e.append(effort[cols])
+        rows_q.append(pos[cols] if len(pos) == len(key) else np.full(len(cols), np.nan))
+        rows_dq.append(vel[cols] if len(vel) == len(key) else np.full(len(cols), np.nan))
+    effort = np.array(rows_e, dtype=np.float64)
+    nj = effort.shape[1]
+    t = (stamps - stamps[0]).astype(np.float64) * 1e-9 + float(meta.get("t0", 0.0))
+
+    def aligned(key: str, width: int, convert: Any) -> np.ndarray:
+        msgs = seg.extra.get(_TOPICS[key], {})
+        out = np.full((n, width), np.nan)
+        for k, s in enumerate(stamps):
+            msg = msgs.get(int(s))
+            if msg is not None:
+                out[k] = convert(msg)
+        return out
+
+    def pose(msg: Any) -> list[float]:
+        p, o = msg.pose.position, msg.pose.orientation
+        return [p.x, p.y, p.z, o.w, o.x, o.y, o.z]
+
+    def command(msg: Any) -> np.ndarray:
+        pos = np.asarray(msg.position, dtype=np.float64)
+        cols = _pick_joints(tuple(msg.name), wanted, src, _TOPICS["joint_command"])
+        return pos[cols] if len(pos) == len(msg.name) else np.full(nj, np.nan)
+
+    ticks_meta = meta.get("snapshot_ticks")
+    if ticks_meta is not None:
+        ticks = np.asarray(ticks_meta, dtype=np.int64)
+    else:
+        ticks = equal_time_snapshot_ticks(t)
+    kind = str(meta.get("outcome", "unknown" if outcome is None else outcome))
+    return TrialRecord(
+        seed=int(meta.get("seed", -1)),
+        mode=str(meta.get("mode", "recorded")),
+        controller=str(meta.get("controller", "recorded")),
+        t=t,
+        q=np.array(rows_q, dtype=np.float64),
+        dq=np.array(rows_dq, dtype=np.float64),
+        effort=effort,
+        q_target=aligned("joint_command", nj, command),
+        nominal=aligned("nominal_pose", 7, pose),
+        commanded=aligned("commanded_pose", 7, pose),
+        tool=aligned("tool_pose", 7, pose),
+        offset=aligned("offset", 3, lambda m: [m.vector.x, m.vector.y, m.vector.z]),
+        belief=aligned("belief", 1, lambda m: [m.data])[:, 0],
+        snapshot_ticks=ticks,
+        snapshots=_snapshots(effort, ticks),
+        outcome=kind,
+        outcome_time=_float_from_json(meta["outcome_time"])
+        if "outcome_time" in meta
+        else float(t[-1]),
+        reason=str(meta.get("reason", f"imported from {src.name}")),
+        label=str(meta.get("label", "" if label is None else label)),
+        truth={},
+        events=list(meta.get("events", [])),
+        config_hash=str(meta.get("config_hash", "")),
+    )

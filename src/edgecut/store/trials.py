@@ -1,0 +1,475 @@
+"""The :class:`TrialStore`: a directory of trials, one crash-safe Parquet file each.
+
+The store's identity (config hash, campaign, joints) is in ``meta/edgecut.json``; the
+LeRobot v3 ``meta/episodes`` and ``meta/info.json`` are derived from the data files and
+rewritten after each trial, ``info.json`` last.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import math
+import os
+import re
+import warnings
+from collections.abc import Iterator, Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from edgecut.exceptions import InvalidValueError
+from edgecut.robot.pr2 import PR2_JOINT_NAMES
+from edgecut.store.atomic import _TMP_SUFFIX, _atomic_write, _json_bytes, _only_leftovers
+from edgecut.store.episodes import EpisodeInfo, StoreSummary, _Episode, _load_episode
+from edgecut.store.errors import (
+    CorruptTrialError,
+    CorruptTrialWarning,
+    StoreError,
+    StoreMismatchError,
+    TrialExistsError,
+    TrialNotFoundError,
+)
+from edgecut.store.lerobot import (
+    CHUNKS_SIZE,
+    CODEBASE_VERSION,
+    DATA_PATH,
+    EPISODES_PATH,
+    INFO_PATH,
+    TASKS_PATH,
+    _episodes_bytes,
+    _features,
+    _offsets,
+    _tasks_bytes,
+)
+from edgecut.store.records import (
+    FORMAT_VERSION,
+    _check_record,
+    _decode,
+    _encode,
+    _jsonable,
+    _to_numpy,
+    _trial_meta,
+)
+from edgecut.trial import TrialRecord
+
+__all__ = ["STORE_META_PATH", "TrialStore"]
+
+STORE_META_PATH = "meta/edgecut.json"
+_EPISODE_FILE = re.compile(r"^episode_(\d{6,})\.parquet$")
+
+
+def _check_index(index: Any) -> int:
+    if isinstance(index, bool) or not isinstance(index, (int, np.integer)) or index < 0:
+        raise InvalidValueError(f"trial index must be a non-negative int; got {index!r}")
+    return int(index)
+
+
+class TrialStore:
+    """A directory of trials, one crash-safe Parquet file each (LeRobot v3 layout).
+
+    Args:
+        root: The store's directory; created (with its metadata) if it does not exist or
+            is empty.
+        config_hash: The caller's scenario hash (:meth:`edgecut.config.Scenario.config_hash`).
+            A new store records it; an existing store with another hash (or holding trials
+            of another hash) is refused with :class:`StoreMismatchError`. ``None`` opens
+            any store (to read it).
+        campaign: A JSON-safe description of the campaign writing the store
+            (:meth:`edgecut.campaign.TrialSpec.description`). Recorded by a new store; an
+            existing store with a different description is refused with
+            :class:`StoreMismatchError`, so a resumed campaign cannot mix in trials of
+            another seed, DMP or controller.
+        robot_type: LeRobot's ``robot_type``.
+        joint_names: Names of the joint columns (default: the PR2 right arm's seven).
+
+    Attributes:
+        root: The directory.
+        corrupt: Data files found truncated or corrupted and skipped (each also reported
+            by a :class:`CorruptTrialWarning`).
+
+    Raises:
+        StoreError: If ``root`` is a non-empty directory that is not a store, or its
+            ``meta/edgecut.json`` is unreadable.
+        StoreMismatchError: See ``config_hash`` and ``campaign``.
+
+    Only one process may write a store at a time; any number may read it.
+
+    Example::
+
+        store = TrialStore("runs/open_loop", config_hash=scenario.config_hash())
+        store.write(0, record)
+        store.read(0).effort.dtype   # float64, the same bits as record.effort
+    """
+
+    def __init__(
+        self,
+        root: str | os.PathLike[str],
+        *,
+        config_hash: str | None = None,
+        campaign: Mapping[str, Any] | None = None,
+        robot_type: str = "pr2",
+        joint_names: Sequence[str] | None = None,
+    ) -> None:
+        self.root = Path(root)
+        self.corrupt: list[Path] = []
+        self._episodes: dict[int, _Episode] = {}
+        meta_path = self.root / STORE_META_PATH
+        if meta_path.exists():
+            self._meta = self._load_store_meta(meta_path)
+        else:
+            if self.root.exists() and not _only_leftovers(self.root):
+                raise StoreError(
+                    f"{str(self.root)!r} is not empty and has no {STORE_META_PATH}: it is not "
+                    "a trial store (choose an empty or new directory)"
+                )
+            self._meta = {
+                "format": "edgecut.TrialStore",
+                "format_version": FORMAT_VERSION,
+                "layout": f"LeRobot {CODEBASE_VERSION}, one data file per episode",
+                "config_hash": None,
+                "campaign": None,
+                "robot_type": str(robot_type),
+                "joint_names": list(PR2_JOINT_NAMES if joint_names is None else joint_names),
+            }
+            self._write_store_meta()
+            _atomic_write(self.root / TASKS_PATH, _tasks_bytes())
+            self._write_index_meta()
+        self._scan()
+        self.bind(config_hash, campaign)
+
+    # ------------------------------------------------------------------ identity
+    @property
+    def config_hash(self) -> str | None:
+        """The scenario hash the store's trials ran with (``None`` if not recorded)."""
+        value = self._meta.get("config_hash")
+        return None if value is None else str(value)
+
+    @property
+    def campaign(self) -> dict[str, Any] | None:
+        """The campaign description recorded in ``meta/edgecut.json`` (a copy)."""
+        value = self._meta.get("campaign")
+        return None if value is None else json.loads(json.dumps(value))
+
+    @property
+    def joint_names(self) -> tuple[str, ...]:
+        """Names of the joint columns."""
+        return tuple(self._meta["joint_names"])
+
+    def _load_store_meta(self, path: Path) -> dict[str, Any]:
+        try:
+            meta = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise StoreError(f"cannot read store metadata {str(path)!r}: {exc}") from None
+        if not isinstance(meta, dict) or meta.get("format") != "edgecut.TrialStore":
+            raise StoreError(f"{str(path)!r} is not the metadata of an edgecut trial store")
+        version = meta.get("format_version")
+        if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
+            raise StoreError(
+                f"{str(path)!r}: format_version must be 1..{FORMAT_VERSION} (this edgecut); "
+                f"got {version!r}"
+            )
+        return meta
+
+    def _write_store_meta(self) -> None:
+        _atomic_write(self.root / STORE_META_PATH, _json_bytes(self._meta, indent=2))
+
+    def bind(self, config_hash: str | None, campaign: Mapping[str, Any] | None = None) -> None:
+        """Check the store against the caller's config hash and campaign; record them if new.
+
+        Args:
+            config_hash: See :class:`TrialStore`.
+            campaign: See :class:`TrialStore`.
+
+        Raises:
+            StoreMismatchError: If the store holds another configuration or campaign.
+        """
+        changed = False
+        if config_hash is not None:
+            config_hash = str(config_hash)
+            stored = self.config_hash
+            if stored is not None and stored != config_hash:
+                raise StoreMismatchError(
+                    f"store {str(self.root)!r} holds trials of configuration {stored}; the "
+                    f"caller's configuration is {config_hash}. Use another directory for "
+                    "another scenario."
+                )
+            others = sorted(
+                {
+                    e.meta["config_hash"]
+                    for e in self._episodes.values()
+                    if e.meta["config_hash"] not in ("", config_hash)
+                }
+            )
+            if others:
+                raise StoreMismatchError(
+                    f"store {str(self.root)!r} holds trials of configuration(s) {others}; the "
+                    f"caller's configuration is {config_hash}"
+                )
+            if stored is None:
+                self._meta["config_hash"] = config_hash
+                changed = True
+        if campaign is not None:
+            given = json.loads(json.dumps(_jsonable(dict(campaign)), sort_keys=True))
+            stored_campaign = self._meta.get("campaign")
+            if stored_campaign is None:
+                self._meta["campaign"] = given
+                changed = True
+            elif stored_campaign != given:
+                keys = sorted(set(stored_campaign) | set(given))
+                diff = [
+                    f"{k}: stored {stored_campaign.get(k)!r}, given {given.get(k)!r}"
+                    for k in keys
+                    if stored_campaign.get(k) != given.get(k)
+                ]
+                raise StoreMismatchError(
+                    f"store {str(self.root)!r} was written by another campaign ("
+                    + "; ".join(diff)
+                    + "). Resume only with the same campaign, or use another directory."
+                )
+        if changed:
+            self._write_store_meta()
+
+    # ------------------------------------------------------------------ scanning
+    def _data_path(self, index: int) -> Path:
+        return self.root / DATA_PATH.format(chunk_index=index // CHUNKS_SIZE, file_index=index)
+
+    def _scan(self) -> None:
+        data = self.root / "data"
+        if not data.is_dir():
+            return
+        for path in sorted(data.glob("chunk-*/episode_*.parquet")):
+            m = _EPISODE_FILE.match(path.name)
+            if m is None:
+                continue
+            index = int(m.group(1))
+            if path != self._data_path(index):
+                self._report_corrupt(path, f"it belongs in {self._data_path(index)}")
+                continue
+            try:
+                self._episodes[index] = _load_episode(index, path)
+            except CorruptTrialError as exc:
+                self._report_corrupt(path, str(exc))
+
+    def _report_corrupt(self, path: Path, why: str) -> None:
+        if path not in self.corrupt:
+            self.corrupt.append(path)
+        warnings.warn(
+            f"skipping corrupt trial file {str(path)!r}: {why}", CorruptTrialWarning, stacklevel=3
+        )
+
+    def remove_temporary_files(self) -> list[Path]:
+        """Delete the temporary files a killed writer left behind; return their paths.
+
+        Call it only when no other process writes the store (a campaign does at its start).
+        """
+        removed = []
+        for pattern in ("data/chunk-*/.*" + _TMP_SUFFIX, "meta/.*" + _TMP_SUFFIX):
+            for path in sorted(self.root.glob(pattern)):
+                with contextlib.suppress(OSError):
+                    path.unlink()
+                    removed.append(path)
+        for path in sorted(self.root.glob("meta/episodes/chunk-*/.*" + _TMP_SUFFIX)):
+            with contextlib.suppress(OSError):
+                path.unlink()
+                removed.append(path)
+        return removed
+
+    # ------------------------------------------------------------------ mapping API
+    def indices(self) -> list[int]:
+        """The stored trial indices, ascending."""
+        return sorted(self._episodes)
+
+    def __len__(self) -> int:
+        return len(self._episodes)
+
+    def __contains__(self, index: object) -> bool:
+        if isinstance(index, bool) or not isinstance(index, (int, np.integer)):
+            return False
+        return int(index) in self._episodes
+
+    def __repr__(self) -> str:
+        return f"TrialStore({str(self.root)!r}, n_trials={len(self)})"
+
+    def path_of(self, index: int) -> Path:
+        """The data file of trial ``index`` (whether or not it is stored)."""
+        return self._data_path(_check_index(index))
+
+    # ------------------------------------------------------------------ writing
+    def write(self, index: int, record: TrialRecord, *, overwrite: bool = False) -> Path:
+        """Store a trial as episode ``index``, crash-safely, then update the metadata.
+
+        Args:
+            index: The trial's index in its campaign (the episode index).
+            record: The trial.
+            overwrite: Replace a trial already stored under ``index``.
+
+        Returns:
+            The trial's data file.
+
+        Raises:
+            InvalidValueError: If ``index`` is not a non-negative int.
+            ShapeError: If the record's arrays do not have one row per tick.
+            TrialExistsError: If ``index`` is stored and ``overwrite`` is false.
+            StoreMismatchError: If the record's config hash differs from the store's.
+            StoreWriteError: If a file cannot be written. A failure while writing the
+                trial's own file leaves the store as it was.
+        """
+        index = _check_index(index)
+        _check_record(record, f"trial {index}")
+        path = self._data_path(index)
+        if index in self._episodes and not overwrite:
+            raise TrialExistsError(
+                f"trial {index} is already stored in {str(path)!r}; pass overwrite=True to "
+                "replace it"
+            )
+        stored = self.config_hash
+        if stored is not None and record.config_hash and record.config_hash != stored:
+            raise StoreMismatchError(
+                f"trial {index} ran with configuration {record.config_hash}; store "
+                f"{str(self.root)!r} holds configuration {stored}"
+            )
+        lengths = {i: e.length for i, e in self._episodes.items()}
+        lengths[index] = len(record.t)
+        offset = _offsets(lengths)[index]
+        data = _encode(index, record, offset)
+        _atomic_write(path, data)
+        self._episodes[index] = _Episode(
+            index, path, len(record.t), offset, json.loads(json.dumps(_trial_meta(index, record)))
+        )
+        if path in self.corrupt:
+            self.corrupt.remove(path)
+        self.sync()
+        return path
+
+    def sync(self) -> None:
+        """Make the derived files consistent with the trials present.
+
+        Rewrites (atomically) every data file whose LeRobot ``index`` column is not
+        contiguous with the trials before it, then ``meta/episodes`` and, last,
+        ``meta/info.json`` (and ``meta/tasks.parquet`` if a crash left it unwritten).
+        :meth:`write` calls it; call it after a crash to repair.
+        """
+        if not (self.root / TASKS_PATH).exists():  # a store killed while being created
+            _atomic_write(self.root / TASKS_PATH, _tasks_bytes())
+        expected = _offsets({i: e.length for i, e in self._episodes.items()})
+        for i in sorted(self._episodes):
+            ep = self._episodes[i]
+            if ep.offset != expected[i]:
+                record = self._read_episode(ep)
+                _atomic_write(ep.path, _encode(i, record, expected[i]))
+                ep.offset = expected[i]
+        self._write_index_meta()
+
+    def _write_index_meta(self) -> None:
+        episodes = [self._episodes[i] for i in sorted(self._episodes)]
+        _atomic_write(self.root / EPISODES_PATH, _episodes_bytes(episodes))
+        _atomic_write(self.root / INFO_PATH, _json_bytes(self._info(episodes), indent=4))
+
+    def _info(self, episodes: list[_Episode]) -> dict[str, Any]:
+        features: dict[str, Any] = {}
+        fps = 0
+        for ep in episodes:  # the first readable trial describes the dataset
+            try:
+                schema = pq.read_schema(ep.path)
+                t = _to_numpy(pq.read_table(ep.path, columns=["timestamp"]).column(0))
+            except (OSError, pa.ArrowException):
+                continue
+            features = _features(schema, self.joint_names)
+            if len(t) > 1:
+                dt = float(np.median(np.diff(t)))
+                fps = int(round(1.0 / dt)) if dt > 0 else 0
+            break
+        n = len(episodes)
+        frames = sum(e.length for e in episodes)
+        return {
+            "codebase_version": CODEBASE_VERSION,
+            "robot_type": self._meta.get("robot_type", "pr2"),
+            "total_episodes": n,
+            "total_frames": frames,
+            "total_tasks": 1,
+            "chunks_size": CHUNKS_SIZE,
+            "data_files_size_in_mb": 100,
+            "video_files_size_in_mb": 500,
+            "fps": fps,
+            "splits": {"train": f"0:{n}"},
+            "data_path": DATA_PATH,
+            "video_path": None,
+            "features": features,
+        }
+
+    # ------------------------------------------------------------------ reading
+    def read(self, index: int) -> TrialRecord:
+        """Load trial ``index``, every array exactly as written (float64 stays float64).
+
+        Raises:
+            TrialNotFoundError: If no such trial is stored.
+            CorruptTrialError: If its file is corrupt (it is then dropped from the store's
+                index and listed in :attr:`corrupt`).
+        """
+        index = _check_index(index)
+        ep = self._episodes.get(index)
+        if ep is None:
+            raise TrialNotFoundError(
+                f"trial {index} is not in store {str(self.root)!r} ({len(self)} trials stored)"
+            )
+        try:
+            return self._read_episode(ep)
+        except CorruptTrialError:
+            del self._episodes[index]
+            if ep.path not in self.corrupt:
+                self.corrupt.append(ep.path)
+            raise
+
+    def _read_episode(self, ep: _Episode) -> TrialRecord:
+        try:
+            table = pq.read_table(ep.path, page_checksum_verification=True)
+            return _decode(table, ep.path)
+        except CorruptTrialError:
+            raise
+        except (OSError, pa.ArrowException, KeyError, ValueError, TypeError) as exc:
+            raise CorruptTrialError(
+                f"trial {ep.index}: {str(ep.path)!r} is corrupt: {type(exc).__name__}: {exc}"
+            ) from None
+
+    def records(self) -> Iterator[TrialRecord]:
+        """Yield every stored trial in index order, skipping (with a warning) corrupt ones."""
+        for index in self.indices():
+            try:
+                yield self.read(index)
+            except CorruptTrialError as exc:
+                warnings.warn(f"skipping corrupt trial: {exc}", CorruptTrialWarning, stacklevel=2)
+
+    def episodes(self) -> list[EpisodeInfo]:
+        """The per-trial fields (label, outcome, snapshots...) of every trial, index order.
+
+        Cheap: read from the files' metadata, the frames are not decoded.
+        """
+        return [self._episodes[i].info() for i in self.indices()]
+
+    def summary(self) -> StoreSummary:
+        """Counts of trials, frames, outcomes, labels and controllers."""
+        eps = [self._episodes[i] for i in self.indices()]
+
+        def count(key: str) -> dict[str, int]:
+            out: dict[str, int] = {}
+            for e in eps:
+                k = str(e.meta[key])
+                out[k] = out.get(k, 0) + 1
+            return dict(sorted(out.items()))
+
+        outcomes = count("outcome")
+        return StoreSummary(
+            root=self.root,
+            n_trials=len(eps),
+            total_frames=sum(e.length for e in eps),
+            outcomes=outcomes,
+            labels=count("label"),
+            controllers=count("controller"),
+            success_rate=outcomes.get("success", 0) / len(eps) if eps else math.nan,
+            config_hash=self.config_hash,
+            corrupt=tuple(self.corrupt),
+        )
