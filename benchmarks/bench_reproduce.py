@@ -17,6 +17,7 @@ import tempfile
 import time
 
 from edgecut.protocol import reproduce
+from edgecut.report import write_reproduce_report
 
 
 def main() -> None:
@@ -29,9 +30,9 @@ def main() -> None:
     for k in range(args.repeat):
         with tempfile.TemporaryDirectory() as out:
             t0 = time.perf_counter()
-            result = reproduce(
-                out=out, workers=args.workers, report=args.report, render=False, progress=False
-            )
+            result = reproduce(out=out, workers=args.workers, progress=False)
+            if args.report:
+                write_reproduce_report(result, render=False)
             wall = time.perf_counter() - t0
         walls.append(wall)
         stage_s = result.results["stages_s"]

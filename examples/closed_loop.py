@@ -24,8 +24,8 @@ import numpy as np  # noqa: E402
 
 from edgecut.campaign import TrialSpec, run_campaign  # noqa: E402
 from edgecut.config import load_scenario  # noqa: E402
+from edgecut.control import controller_spec, make_controller, scenario_radial  # noqa: E402
 from edgecut.medium import MediumClassifier, SnapshotDataset  # noqa: E402
-from edgecut.protocol import controller_spec, make_controller, scenario_radial  # noqa: E402
 
 
 def main() -> None:

@@ -21,7 +21,7 @@ from edgecut.control import (
     SideNormalSchedule,
     TwoPhaseSchedule,
 )
-from edgecut.figures import plot_gain_schedules
+from edgecut.report.figures import plot_gain_schedules
 from edgecut.robot import Pose
 from edgecut.sim import CuttingEnv
 

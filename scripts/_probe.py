@@ -10,9 +10,9 @@ import numpy as np
 
 from edgecut.campaign import TrialSpec
 from edgecut.config import Scenario, load_scenario
+from edgecut.control import scenario_radial
 from edgecut.dmp import CartesianDMP
 from edgecut.medium import MediumClassifier
-from edgecut.protocol import scenario_radial
 from edgecut.sim import CuttingEnv
 
 UP = np.array([0.0, 0.0, 1.0])

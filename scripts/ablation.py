@@ -2,7 +2,7 @@
 
 Trains the classifier by the paper's protocol (``edgecut reproduce`` with the paired and
 improved stages off), then runs open loop and each controller of
-:data:`edgecut.protocol.CONTROLLERS` on the same ``--trials`` fresh fruits (the same trial
+:data:`edgecut.control.CONTROLLERS` on the same ``--trials`` fresh fruits (the same trial
 seeds), and prints one row per controller: successes with a Wilson 95 % interval, failures
 by mode, and McNemar's exact test against open loop and against the paper's controller.
 
@@ -26,17 +26,9 @@ from pathlib import Path
 
 from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import load_scenario
+from edgecut.control import CONTROLLERS, controller_spec, make_controller, scenario_radial
 from edgecut.medium import paper_protocol
-from edgecut.protocol import (
-    CONTROLLERS,
-    controller_spec,
-    make_controller,
-    mcnemar_paired,
-    outcome_summary,
-    reproduce,
-    scenario_radial,
-    stage_seed,
-)
+from edgecut.protocol import mcnemar_paired, outcome_summary, reproduce, stage_seed
 from edgecut.trial import TrialRecord
 
 
@@ -74,7 +66,6 @@ def main() -> None:
         seed=seed,
         workers=args.workers,
         improved="none",
-        report=False,
         progress=False,
         log=print,
     )

@@ -198,14 +198,16 @@ def test_the_shipped_harder_scenarios_load_and_differ_from_the_paper(name: str) 
     assert s.config_hash() != load_scenario().config_hash()
 
 
-def test_the_control_table_names_a_known_controller() -> None:
+def test_the_control_table_holds_a_name_the_registry_checks() -> None:
+    # The schema sits below the registry of controllers: it keeps the name, and whoever
+    # runs the scenario checks it (tests/test_control.py, tests/test_protocol.py).
     assert Scenario.default().control.controller == "paper-contact-radial"
     assert scenario_from_dict(changed("control.controller", "servo-raw")).control.controller == (
         "servo-raw"
     )
     assert scenario_from_dict(changed("control.controller", "none")).control.controller == "none"
-    with pytest.raises(ConfigError, match=r"control.*servo-recover.*got 'sevro'"):
-        scenario_from_dict(changed("control.controller", "sevro"))
+    with pytest.raises(ConfigError, match=r"control\.controller.*string"):
+        scenario_from_dict(changed("control.controller", 3))
 
 
 def test_the_control_table_does_not_change_the_trial_distributions_hash() -> None:

@@ -455,3 +455,20 @@ def test_jacobian_force_estimate_returns_the_force_on_the_tool() -> None:
     tau = -arm.jacobian(q).T @ np.concatenate([push, np.zeros(3)])
     s = RobotState(t=0.0, q=q, dq=np.zeros(7), effort=tau, tool_pose=arm.fk(q), stamp=0)
     np.testing.assert_allclose(jacobian_force_estimate(arm)(s), push, atol=1e-9)
+
+
+def test_a_scenario_naming_no_controller_is_refused_with_the_names_there_are() -> None:
+    from edgecut.config import Scenario
+    from edgecut.control import CONTROLLERS, check_scenario_controller
+    from edgecut.exceptions import ConfigError
+
+    base = Scenario.default()
+    for name in ("none", *CONTROLLERS):
+        control = base.control.model_copy(update={"controller": name})
+        check_scenario_controller(base.model_copy(update={"control": control}))
+    control = base.control.model_copy(update={"controller": "sevro"})
+    typo = base.model_copy(update={"control": control})
+    with pytest.raises(
+        ConfigError, match=r"'f\.toml'.*control\.controller.*servo-recover.*'sevro'"
+    ):
+        check_scenario_controller(typo, "'f.toml'")

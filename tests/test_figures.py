@@ -1,4 +1,4 @@
-"""Tests of edgecut.figures: each plot returns a Figure with the expected axes and saves."""
+"""Tests of edgecut.report.figures: each plot returns a Figure with the expected axes, saves."""
 
 from __future__ import annotations
 
@@ -11,8 +11,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from edgecut.exceptions import InvalidValueError, ShapeError
-from edgecut.figures import plot_classified_trace, plot_reliability, plot_summary_statistics
 from edgecut.medium import HMMFilter, MediumClassifier, SnapshotDataset, evaluate, trial_beliefs
+from edgecut.report.figures import plot_classified_trace, plot_reliability, plot_summary_statistics
 
 
 @pytest.fixture(scope="module")
@@ -88,7 +88,7 @@ def test_reliability(ds: SnapshotDataset, clf: MediumClassifier, tmp_path: Path)
 
 def test_figures_do_not_use_pyplot() -> None:
     code = (
-        "import sys, edgecut.figures\n"
+        "import sys, edgecut.report.figures\n"
         "assert 'matplotlib.pyplot' not in sys.modules, 'pyplot imported'\n"
     )
     subprocess.run([sys.executable, "-c", code], check=True)

@@ -9,8 +9,10 @@ import pytest
 from typer.testing import CliRunner
 
 from edgecut.cli import app
-from edgecut.exceptions import InvalidValueError
+from edgecut.config import load_scenario
+from edgecut.exceptions import ConfigError, InvalidValueError
 from edgecut.protocol import QUICK_SIZES, ProtocolSizes, outcome_summary, reproduce, stage_seed
+from edgecut.report import write_reproduce_report
 
 RUNNER = CliRunner()
 TINY = ProtocolSizes(nominal=2, dataset=12, n_test=3, n_folds=3, closed_loop=3)
@@ -59,15 +61,13 @@ def test_reproduce_writes_results_tables_figures_and_report(quick_run: Path) -> 
 def test_same_seed_gives_the_same_results_with_one_and_two_workers(
     quick_run: Path, tmp_path: Path
 ) -> None:
-    one = reproduce(
-        out=tmp_path / "one", sizes=QUICK_SIZES, workers=1, report=False, progress=False
-    )
+    one = reproduce(out=tmp_path / "one", sizes=QUICK_SIZES, workers=1, progress=False)
     two = json.loads((quick_run / "results.json").read_text())
     assert without_timings(one.results) == without_timings(two)
 
 
 def test_paired_runs_open_and_closed_loop_on_the_same_fruits(tmp_path: Path) -> None:
-    res = reproduce(out=tmp_path, sizes=TINY, paired=3, report=False, progress=False)
+    res = reproduce(out=tmp_path, sizes=TINY, paired=3, progress=False)
     open_seeds = [r.seed for r in res.records["paired_open"]]
     closed_seeds = [r.seed for r in res.records["paired_paper"]]
     assert open_seeds == closed_seeds
@@ -237,6 +237,7 @@ def test_ablation_runs_every_named_controller_on_the_paired_fruits(tmp_path: Pat
     from edgecut.protocol import CONTROLLERS
 
     res = reproduce(out=tmp_path, sizes=TINY, paired=2, ablation=True, progress=False)
+    write_reproduce_report(res, render=False)
     rows = res.results["paired"]["rows"]
     assert set(rows) == {"open_loop", *CONTROLLERS}
     seeds = {name: [r.seed for r in res.records[f"paired_{name}"]] for name in CONTROLLERS}
@@ -246,7 +247,7 @@ def test_ablation_runs_every_named_controller_on_the_paired_fruits(tmp_path: Pat
     tables = (tmp_path / "tables.md").read_text()
     assert "servo-side-normal" in tables and "servo-recover" in tables
     with pytest.raises(InvalidValueError, match="ablation needs paired"):
-        reproduce(out=tmp_path / "x", sizes=TINY, ablation=True, report=False, progress=False)
+        reproduce(out=tmp_path / "x", sizes=TINY, ablation=True, progress=False)
 
 
 def test_the_scenarios_control_table_chooses_the_improved_controller(tmp_path: Path) -> None:
@@ -256,13 +257,11 @@ def test_the_scenarios_control_table_chooses_the_improved_controller(tmp_path: P
     chosen = base.model_copy(
         update={"control": base.control.model_copy(update={"controller": "servo-raw"})}
     )
-    res = reproduce(chosen, out=tmp_path / "a", sizes=TINY, report=False, progress=False)
+    res = reproduce(chosen, out=tmp_path / "a", sizes=TINY, progress=False)
     assert res.results["improved"]["controller"] == "servo-raw"
     assert res.results["config"]["control"] == {"controller": "servo-raw"}
     # The argument overrides the file; "none" runs the paper's controller only.
-    res = reproduce(
-        chosen, out=tmp_path / "b", sizes=TINY, improved="none", report=False, progress=False
-    )
+    res = reproduce(chosen, out=tmp_path / "b", sizes=TINY, improved="none", progress=False)
     assert "improved" not in res.results
     assert "improved" not in res.records
 
@@ -270,7 +269,7 @@ def test_the_scenarios_control_table_chooses_the_improved_controller(tmp_path: P
 def test_the_default_arm_of_the_force_estimate_is_one_per_thread() -> None:
     import threading
 
-    from edgecut.protocol import _pr2_arm
+    from edgecut.control.registry import _pr2_arm
 
     here = _pr2_arm()
     assert _pr2_arm() is here
@@ -279,3 +278,18 @@ def test_the_default_arm_of_the_force_estimate_is_one_per_thread() -> None:
     t.start()
     t.join()
     assert other and other[0] is not here
+
+
+def test_a_scenario_file_naming_no_controller_is_refused_before_any_work(tmp_path: Path) -> None:
+    config = tmp_path / "typo.toml"
+    config.write_text('extends = "paper.toml"\n\n[control]\ncontroller = "sevro"\n')
+    out = tmp_path / "out"
+    result = RUNNER.invoke(
+        app, ["reproduce", "--quick", "--config", str(config), "--out", str(out)]
+    )
+    assert result.exit_code == 2
+    assert "typo.toml" in result.output and "'sevro'" in result.output
+    assert not out.exists()
+    with pytest.raises(ConfigError, match="control.controller"):
+        reproduce(load_scenario(config), out=tmp_path / "lib", sizes=TINY, progress=False)
+    assert not (tmp_path / "lib").exists()

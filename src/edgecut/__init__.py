@@ -12,7 +12,6 @@ the trial store in :mod:`edgecut.store`, the report in :mod:`edgecut.report`.
 from __future__ import annotations
 
 from edgecut._version import __version__
-
 from edgecut.campaign import TrialSpec, run_campaign, trial_seed
 from edgecut.config import Scenario, load_scenario
 from edgecut.control import (

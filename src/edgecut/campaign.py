@@ -35,6 +35,7 @@ import numpy as np
 from edgecut.config import Scenario
 from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import EdgecutError, InvalidValueError
+from edgecut.sim import CuttingEnv
 from edgecut.store import TrialExistsError, TrialStore
 from edgecut.trial import Correction, Mode, TrialRecord, run_trial
 
@@ -178,11 +179,9 @@ class TrialSpec:
             controller_factory: See :class:`TrialSpec`.
             **kwargs: Other :class:`TrialSpec` fields.
         """
-        from edgecut.sim.env import CuttingEnv
-
         scenario = Scenario.default() if scenario is None else scenario
         demo = CuttingEnv(scenario).demonstration()
-        dmp = scenario.nominal.make_dmp().fit(demo.t, demo.poses)
+        dmp = CartesianDMP(**scenario.nominal.model_dump()).fit(demo.t, demo.poses)
         return cls(scenario, dmp.to_dict(), controller_factory, **kwargs)
 
     @property
@@ -225,8 +224,6 @@ class _Worker:
     """A worker's own simulator, DMP and controller for one spec."""
 
     def __init__(self, spec: TrialSpec) -> None:
-        from edgecut.sim.env import CuttingEnv
-
         self.env = CuttingEnv(spec.scenario)
         self.dmp = CartesianDMP.from_dict(spec.dmp_dict)
         factory = spec.controller_factory

@@ -7,6 +7,7 @@ failure); ``--debug`` shows the traceback instead.
 from __future__ import annotations
 
 import csv
+import time
 from collections.abc import Callable
 from functools import wraps
 from pathlib import Path
@@ -65,9 +66,11 @@ def _clean_errors(fn: F) -> F:
 
 
 def _scenario(config: Path | None, seed: int | None = None) -> Any:
-    from edgecut.config import load_scenario
+    from edgecut.config import default_config_path, load_scenario
+    from edgecut.control import check_scenario_controller
 
     scenario = load_scenario(config)
+    check_scenario_controller(scenario, repr(str(config or default_config_path())))
     if seed is not None:
         scenario = scenario.model_copy(update={"seed": seed})
     return scenario
@@ -79,7 +82,7 @@ _CONTROLLER_NAMES = (
     "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
     "paper-contact-radial-recover, paper-continuous-contact, servo-contact"
 )
-"""The names of edgecut.protocol.CONTROLLERS for --help, without importing the protocol at
+"""The names of edgecut.control.CONTROLLERS for --help, without importing the registry at
 startup (tests/test_protocol.py checks the two agree)."""
 
 SEED = typer.Option(None, "--seed", help="Campaign seed (default: the scenario's).")
@@ -143,11 +146,16 @@ def reproduce(
         ablation=ablation,
         resume=resume,
         progress=True,
-        render=render,
         log=lambda msg: console.print(f"[bold]edgecut[/bold] {msg}"),
     )
-    from edgecut.report import print_tables
+    from edgecut.report import print_tables, write_reproduce_report
 
+    t0 = time.perf_counter()
+    write_reproduce_report(result, render=render)
+    console.print(
+        f"[bold]edgecut[/bold] report written to {out / 'report.html'} "
+        f"({time.perf_counter() - t0:.1f} s)"
+    )
     print_tables(result.results)
     typer.echo(f"results: {out / 'results.json'}; report: {out / 'report.html'}")
 
@@ -189,11 +197,12 @@ def fit_dmp(
     Example:
         edgecut fit-dmp demo.csv --out dmp.json
     """
+    from edgecut.dmp import CartesianDMP
     from edgecut.sim.demonstrator import load_demonstration_csv
 
     nominal = _scenario(config).nominal
     d = load_demonstration_csv(demo_csv)
-    dmp = nominal.make_dmp().fit(d.t, d.poses)
+    dmp = CartesianDMP(**nominal.model_dump()).fit(d.t, d.poses)
     dmp.save(out)
     typer.echo(f"fitted a {nominal.n_basis}-basis DMP over {dmp.tau_:.2f} s; wrote {out}")
 
@@ -313,9 +322,9 @@ def run(
     Example:
         edgecut run --seed 3 --classifier classifier.json --controller servo --render trial.gif
     """
+    from edgecut.control import controller_spec, make_controller, scenario_radial
     from edgecut.dmp import CartesianDMP
     from edgecut.medium import MediumClassifier
-    from edgecut.protocol import controller_spec, make_controller, scenario_radial
     from edgecut.sim import CuttingEnv
     from edgecut.trial import run_trial
 

@@ -265,7 +265,10 @@ class DemonstrationConfig(_Model):
 
 
 class NominalConfig(_Model):
-    """The nominal DMP fitted to the demonstration (:class:`edgecut.dmp.CartesianDMP`)."""
+    """The nominal DMP fitted to the demonstration (:class:`edgecut.dmp.CartesianDMP`).
+
+    Its fields are the DMP's keyword arguments: ``CartesianDMP(**nominal.model_dump())``.
+    """
 
     n_basis: int = Field(30, ge=2, le=500)
     """Basis functions per dimension."""
@@ -279,26 +282,16 @@ class NominalConfig(_Model):
     """Samples per local polynomial fit of the derivatives: 0.3 s at 100 Hz, longer than a
     period of the hand's 8-12 Hz tremor, whose accelerations would otherwise dominate."""
 
-    def make_dmp(self) -> Any:
-        """An unfitted :class:`edgecut.dmp.CartesianDMP` with these settings."""
-        from edgecut.dmp import CartesianDMP
-
-        return CartesianDMP(
-            n_basis=self.n_basis,
-            scaling=self.scaling,
-            method=self.method,
-            smoothing_window=self.smoothing_window,
-        )
-
 
 class ControlConfig(_Model):
     """Which closed-loop controller the protocol runs beside the paper's."""
 
     controller: str = "paper-contact-radial"
-    """A name of :data:`edgecut.protocol.CONTROLLERS`: the improved controller that
+    """A name of :data:`edgecut.control.CONTROLLERS`: the improved controller that
     ``edgecut reproduce`` runs on the paper controller's fruits (Table II's third row), or
     ``"none"`` to run the paper's only. ``--controller`` on the command line overrides it.
-    :func:`scenario_from_dict` (and so :func:`load_scenario`) refuses an unknown name."""
+    The schema sits below the registry and takes any string; whoever runs the scenario
+    refuses an unknown name first (:func:`edgecut.control.check_scenario_controller`)."""
 
 
 class Scenario(_Model):
@@ -428,13 +421,4 @@ def scenario_from_dict(data: dict[str, Any], *, source: str = "<dict>") -> Scena
         scenario = Scenario.model_validate(data)
     except ValidationError as exc:
         raise ConfigError(_format_validation_error(exc, source)) from None
-    from edgecut.protocol import CONTROLLERS  # here: protocol imports this module
-
-    name = scenario.control.controller
-    if name != "none" and name not in CONTROLLERS:
-        names = ", ".join(sorted(CONTROLLERS))
-        raise ConfigError(
-            f"invalid scenario {source}: field 'control.controller' must be one of {names} "
-            f"or 'none'; got {name!r}"
-        )
     return scenario

@@ -35,6 +35,7 @@ import numpy as np
 import numpy.typing as npt
 
 from edgecut.exceptions import InvalidValueError
+from edgecut.media import MEDIUM_NAMES
 from edgecut.robot import Pose, Robot, RobotState
 
 __all__ = ["N_SNAPSHOTS", "TrialRecord", "run_trial", "Correction", "MotionPrimitive"]
@@ -372,8 +373,6 @@ class _Recorder:
         self.offset[i] = offset
         self.belief[i] = belief
         if truth is not None:
-            from edgecut.media import MEDIUM_NAMES
-
             self.has_truth = True
             self.medium[i] = MEDIUM_NAMES.index(truth.medium)
             self.peel_depth[i] = truth.peel_depth

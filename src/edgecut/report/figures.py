@@ -10,16 +10,21 @@ with ``fig.savefig(path)``.
   one trial over the time index, the background red where the classifier decides peel,
   Pr(peel) on a twin axis.
 * :func:`plot_reliability`: reliability diagram and bin counts.
+* :func:`plot_gain_schedules`: the correction of each gain schedule along a scoop.
+* :func:`plot_success_rates`: success rates with Wilson 95 % intervals, the paper's
+  beside them.
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
 import numpy.typing as npt
 from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
 from edgecut._validation import as_array, describe
@@ -27,11 +32,13 @@ from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium import MediumClassifier, Metrics, Reliability, SnapshotDataset
 from edgecut.medium.features import MEDIUM_NAMES
 from edgecut.robot import Pose
+from edgecut.stats import wilson_interval
 
 __all__ = [
     "plot_classified_trace",
     "plot_gain_schedules",
     "plot_reliability",
+    "plot_success_rates",
     "plot_summary_statistics",
 ]
 
@@ -305,4 +312,63 @@ def plot_gain_schedules(
     axes[0].legend(loc="lower left", fontsize=8)
     fig.suptitle("Correction at Pr(peel) = 1 (arrows: direction x gain)")
     fig.tight_layout()
+    return fig
+
+
+def plot_success_rates(
+    rows: Mapping[str, tuple[int, int]],
+    paper: Mapping[str, tuple[int, int]] | None = None,
+    *,
+    figsize: tuple[float, float] | None = None,
+) -> Figure:
+    """Success rates with Wilson 95 % intervals, the paper's beside them.
+
+    Args:
+        rows: Group name to ``(successes, trials)``, in display order (top to bottom).
+        paper: Group name to the paper's ``(successes, trials)`` for the groups it has.
+        figsize: Figure size [in].
+
+    Returns:
+        The figure, with one axis of horizontal bars.
+    """
+    if not rows:
+        raise InvalidValueError("rows must hold at least one group; got none")
+    names = list(rows)
+    fig = Figure(figsize=figsize or (7.5, 0.55 * len(names) + 1.6), layout="constrained")
+    ax = fig.add_subplot()
+    y = np.arange(len(names))[::-1].astype(float)
+    paper = paper or {}
+    for yi, name in zip(y, names, strict=True):
+        k, n = rows[name]
+        rate = k / n if n else math.nan
+        lo, hi = wilson_interval(k, n)
+        ax.barh(yi, rate, height=0.6, color="tab:blue", alpha=0.8)
+        ax.errorbar(rate, yi, xerr=[[rate - lo], [hi - rate]], color="black", capsize=4, lw=1)
+        ax.text(min(hi, 1.0) + 0.015, yi, f"{k}/{n}", va="center", fontsize=8)
+        if name in paper:
+            pk, pn = paper[name]
+            prate = pk / pn
+            plo, phi = wilson_interval(pk, pn)
+            ax.errorbar(
+                prate,
+                yi - 0.33,
+                xerr=[[prate - plo], [phi - prate]],
+                fmt="D",
+                color="tab:red",
+                ms=5,
+                capsize=3,
+                lw=1,
+            )
+    ax.set_yticks(y, names)
+    ax.set_xlim(0.0, 1.12)
+    ax.set_xlabel("success rate")
+    ax.grid(axis="x", alpha=0.3)
+    handles = [
+        Patch(color="tab:blue", alpha=0.8, label="simulation (Wilson 95 % interval)"),
+        Line2D([], [], color="tab:red", marker="D", ls="", label="paper (Wilson 95 % interval)"),
+    ]
+    if not paper:
+        handles = handles[:1]
+    fig.legend(handles=handles, loc="outside lower center", ncols=2, fontsize="small")
+    ax.set_title("Success rates")
     return fig
