@@ -85,7 +85,10 @@ def as_finite_array(
 ) -> np.ndarray:
     """Like :func:`as_array`, and also refuse NaN and Inf, saying where the first one is."""
     arr = as_array(value, name, shape=shape, ndim=ndim)
-    if not np.all(np.isfinite(arr)):
+    # A finite sum proves every element finite (NaN and Inf propagate through a sum), at a
+    # fraction of isfinite's cost on the small arrays of the control loop; a sum that
+    # overflowed on huge finite values falls through to the exact check.
+    if not math.isfinite(arr.sum()) and not np.all(np.isfinite(arr)):
         bad = np.argwhere(~np.isfinite(arr))[0]
         where = tuple(int(i) for i in bad)
         raise InvalidValueError(

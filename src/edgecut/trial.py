@@ -258,8 +258,9 @@ def run_trial(
         commanded = nominal.copy()
         commanded[:3] += offset
         target = Pose.from_array(commanded)
-        for _ in range(ik_iterations):
-            q_cmd = arm.ik_step(q_cmd, target, dt=dt, posture_gain=posture_gain)
+        q_cmd = arm.ik_step(
+            q_cmd, target, dt=dt, posture_gain=posture_gain, iterations=ik_iterations
+        )
         state = robot.step(q_cmd)
         rec.add(state, q_cmd, nominal, commanded, offset, belief, getattr(robot, "truth", None))
         at_boundary = seg < N_SNAPSHOTS and path_i == boundaries[seg]

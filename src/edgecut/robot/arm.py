@@ -50,6 +50,7 @@ import numpy.typing as npt
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, UnknownNameError
 from edgecut.robot.base import Pose
+from edgecut.robot.compiled import ARM_FUNCTIONS, ik_steps
 from edgecut.robot.kinematics import ArmKinematics, _readonly
 from edgecut.robot.urdf import (
     UrdfJointLimits,
@@ -117,6 +118,9 @@ class ArmModel(ArmKinematics):
             unlimited joints.
         velocity_limit: (n_joints,) joint velocity limits [rad/s], > 0, inf allowed;
             ``None`` to read them from the model's numerics (see the module docstring).
+        compiled: FK and the IK step in compiled code (:mod:`edgecut.robot.compiled`, the
+            default), or in Python around MuJoCo's bindings (the reference; the two agree
+            to rounding).
 
     Raises:
         UnknownNameError: If a site, body or joint name does not exist (the available ones
@@ -281,6 +285,8 @@ class ArmModel(ArmKinematics):
         With ``inv_limit``, the step is scaled so that ``max |dq_i| * inv_limit_i *
         inv_scale <= 1`` (velocity limit: ``1 / velocity_limit`` and ``1 / dt``).
         """
+        if self._compiled:
+            return self._compiled_steps(1, q, tpos, tquat, inv_limit, inv_scale, lam2, kpost)
         self._set_q(q)
         mujoco.mj_kinematics(self._model, self._data)
         self._pose_into()
@@ -316,6 +322,53 @@ class ArmModel(ArmKinematics):
         np.maximum(out, lower, out=out)
         return out
 
+    def _compiled_steps(
+        self,
+        iterations: int,
+        q: np.ndarray,
+        tpos: np.ndarray,
+        tquat: np.ndarray,
+        inv_limit: np.ndarray | None,
+        inv_scale: float,
+        lam2: float,
+        kpost: float,
+    ) -> np.ndarray:
+        """``iterations`` of :meth:`_step` in compiled code (:mod:`edgecut.robot.compiled`)."""
+        out = np.empty(self._n)
+        model, data = self._addresses
+        ik_steps(
+            iterations,
+            ARM_FUNCTIONS,
+            model,
+            data,
+            self._site_id,
+            q,
+            tpos,
+            tquat,
+            self._no_limit if inv_limit is None else inv_limit,
+            inv_scale,
+            lam2,
+            kpost,
+            self._qpos,
+            self._qadr,
+            self._dadr,
+            self._site_xpos,
+            self._site_xmat,
+            self._root4,
+            self._root_quat_inv,
+            self._lower,
+            self._upper,
+            self._posture,
+            self._jacp,
+            self._jacr,
+            self._jac,
+            self._err,
+            self._kpose,
+            self._kwork,
+            out,
+        )
+        return out
+
     # ------------------------------------------------------------------ inverse kinematics
     def ik_step(
         self,
@@ -325,6 +378,7 @@ class ArmModel(ArmKinematics):
         dt: float | None = None,
         damping: float = DEFAULT_DAMPING,
         posture_gain: float = DEFAULT_POSTURE_GAIN,
+        iterations: int = 1,
     ) -> np.ndarray:
         """One damped-least-squares step from ``q`` toward ``target`` (see module docstring).
 
@@ -336,6 +390,8 @@ class ArmModel(ArmKinematics):
             damping: DLS damping λ >= 0 [m, rad].
             posture_gain: Fraction in [0, 1] of the posture error removed per step, within
                 the task's null space.
+            iterations: Steps taken in a row (>= 1), each from the last one's result, as
+                the control loop warm-starts them: the same as calling this that often.
 
         Returns:
             New (n_joints,) joint positions [rad], within the joint limits.
@@ -343,18 +399,25 @@ class ArmModel(ArmKinematics):
         Raises:
             ShapeError: If ``q`` has the wrong shape.
             InvalidValueError: If ``q`` is not finite, ``target`` is not a :class:`Pose`,
-                or ``dt``, ``damping`` or ``posture_gain`` is out of range.
+                or ``dt``, ``damping``, ``posture_gain`` or ``iterations`` is out of range.
         """
         t = self._check_target(target)
         qa = self._check_vector(q, "q")
         lam = check_positive(damping, "damping", allow_zero=True)
         kpost = check_in_range(posture_gain, "posture_gain", 0.0, 1.0)
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise InvalidValueError(f"iterations must be an int >= 1; got {iterations!r}")
         if dt is None:
-            return self._step(qa, t.position, t.quaternion, None, 1.0, lam * lam, kpost)
-        inv_dt = 1.0 / check_positive(dt, "dt")
-        return self._step(
-            qa, t.position, t.quaternion, self._inv_velocity, inv_dt, lam * lam, kpost
-        )
+            inv_limit, inv_dt = None, 1.0
+        else:
+            inv_limit, inv_dt = self._inv_velocity, 1.0 / check_positive(dt, "dt")
+        if self._compiled:
+            return self._compiled_steps(
+                iterations, qa, t.position, t.quaternion, inv_limit, inv_dt, lam * lam, kpost
+            )
+        for _ in range(iterations):
+            qa = self._step(qa, t.position, t.quaternion, inv_limit, inv_dt, lam * lam, kpost)
+        return qa
 
     def ik(
         self,

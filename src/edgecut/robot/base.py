@@ -195,6 +195,29 @@ class RobotState:
         object.__setattr__(self, "dq", _readonly(dq))
         object.__setattr__(self, "effort", _readonly(effort))
 
+    @classmethod
+    def _trusted(
+        cls,
+        t: float,
+        q: np.ndarray,
+        dq: np.ndarray,
+        effort: np.ndarray,
+        tool_pose: Pose,
+        stamp: int,
+    ) -> RobotState:
+        """Wrap arrays already known to be finite, owned and of one length.
+
+        The 100 Hz path of a backend that has checked them, as the simulator has.
+        """
+        state = object.__new__(cls)
+        object.__setattr__(state, "t", float(t))
+        object.__setattr__(state, "q", _readonly(q))
+        object.__setattr__(state, "dq", _readonly(dq))
+        object.__setattr__(state, "effort", _readonly(effort))
+        object.__setattr__(state, "tool_pose", tool_pose)
+        object.__setattr__(state, "stamp", int(stamp))
+        return state
+
     @property
     def n_joints(self) -> int:
         """Number of joints."""

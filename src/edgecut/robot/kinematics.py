@@ -8,6 +8,7 @@ preallocated work arrays; poses and Jacobians are in the root body's frame.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 
 import mujoco
@@ -17,6 +18,7 @@ import numpy.typing as npt
 from edgecut._validation import describe
 from edgecut.exceptions import InvalidValueError, ShapeError, UnknownNameError
 from edgecut.robot.base import Pose
+from edgecut.robot.compiled import ARM_FUNCTIONS, forward
 from edgecut.robot.urdf import velocity_limit_numeric_name
 
 __all__ = ["ArmKinematics"]
@@ -47,6 +49,7 @@ class ArmKinematics:
         posture: npt.ArrayLike | None = None,
         *,
         velocity_limit: npt.ArrayLike | None = None,
+        compiled: bool = True,
     ) -> None:
         if not isinstance(model, mujoco.MjModel):
             raise InvalidValueError(f"model must be a mujoco.MjModel; got {describe(model)}")
@@ -216,6 +219,17 @@ class ArmKinematics:
         self._chol_b_diag = self._chol_b.reshape(-1)[::7]
         self._buf = np.empty(n)
         self._ones = np.ones(n)
+        # The compiled path (edgecut.robot.compiled): the same arrays, and the kernels' own.
+        self._compiled = bool(compiled)
+        self._addresses = (int(model._address), int(self._data._address))
+        self._root4 = (
+            np.zeros((4, 3))
+            if self._root_identity
+            else np.vstack([self._root_rot_t, self._root_pos[None, :]])
+        )
+        self._kpose = np.zeros(19)
+        self._kwork = np.zeros(11 * n + 96)
+        self._no_limit = np.zeros(0)
 
     # ------------------------------------------------------------------ properties
     @property
@@ -293,6 +307,8 @@ class ArmKinematics:
                 f"{name} must have shape ({self._n},) (one value per joint of "
                 f"{list(self._joint_names)}); got shape {arr.shape}"
             )
+        if not allow_inf and math.isfinite(arr.sum()):
+            return arr  # every element finite (see edgecut._validation.as_finite_array)
         ok = ~np.isnan(arr) if allow_inf else np.isfinite(arr)
         if not ok.all():
             i = int(np.argmin(ok))
@@ -360,7 +376,28 @@ class ArmKinematics:
         Returns:
             The tool pose (position [m], quaternion w, x, y, z).
         """
-        qa = self._check_vector(q, "q")
+        return self._fk(self._check_vector(q, "q"))
+
+    def _fk(self, qa: np.ndarray) -> Pose:
+        """:meth:`fk` of a float64 (n_joints,) array already known to be finite."""
+        if self._compiled:
+            model, data = self._addresses
+            forward(
+                ARM_FUNCTIONS,
+                model,
+                data,
+                qa,
+                self._qpos,
+                self._qadr,
+                self._site_xpos,
+                self._site_xmat,
+                self._root4,
+                self._root_quat_inv,
+                self._pos,
+                self._quat,
+                self._quat_world,
+            )
+            return Pose._trusted(self._pos.copy(), self._quat.copy())
         self._set_q(qa)
         mujoco.mj_kinematics(self._model, self._data)
         self._pose_into()

@@ -40,9 +40,9 @@ from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
 from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
-from edgecut.sim.fruit import AIR, MEDIUM_NAMES, Fruit, FruitSampler
+from edgecut.sim.fruit import MEDIUM_NAMES, Fruit, FruitSampler
 from edgecut.sim.outcome import GroundTruth, Outcome
-from edgecut.sim.tissue import TissueModel
+from edgecut.sim.physics import PHYSICS, Physics, make_period
 from edgecut.sim.world import EDGE_SITE, KNIFE_BODY, ROOT_BODY, TOOL_SITE, build_world_spec
 
 __all__ = ["CuttingEnv"]
@@ -54,6 +54,9 @@ class CuttingEnv:
     Args:
         scenario: The scenario; ``None`` for the paper's (``configs/paper.toml``).
         knife: The knife held at the tool frame.
+        physics: ``"compiled"`` (default): each control period in one compiled call
+            (:mod:`edgecut.sim.kernels`); ``"python"``: the pure-Python reference step
+            (:class:`~edgecut.sim.physics.PythonPeriod`), the same physics to rounding.
 
     Example:
         >>> env = CuttingEnv()
@@ -63,8 +66,17 @@ class CuttingEnv:
         'pulp'
     """
 
-    def __init__(self, scenario: Scenario | None = None, *, knife: Knife = PARING_KNIFE) -> None:
+    def __init__(
+        self,
+        scenario: Scenario | None = None,
+        *,
+        knife: Knife = PARING_KNIFE,
+        physics: Physics = "compiled",
+    ) -> None:
+        if physics not in PHYSICS:
+            raise InvalidValueError(f"physics must be one of {', '.join(PHYSICS)}; got {physics!r}")
         self.scenario = Scenario.default() if scenario is None else scenario
+        self.physics = physics
         self.knife = knife
         phys = self.scenario.physics
         spec = build_world_spec(knife)
@@ -74,7 +86,12 @@ class CuttingEnv:
         self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
         self.data = mujoco.MjData(self.model)
         self.arm = ArmModel(
-            self.model, TOOL_SITE, ROOT_BODY, PR2_ARM_JOINTS, posture=PR2_DEFAULT_POSTURE
+            self.model,
+            TOOL_SITE,
+            ROOT_BODY,
+            PR2_ARM_JOINTS,
+            posture=PR2_DEFAULT_POSTURE,
+            compiled=physics == "compiled",
         )
         self.control_dt = phys.control_dt
         self._n_sub = int(round(phys.control_dt / phys.timestep))
@@ -89,6 +106,8 @@ class CuttingEnv:
         self._qslice = slice(int(self._qadr[0]), int(self._qadr[0]) + len(self._qadr))
         self._dslice = slice(int(self._dadr[0]), int(self._dadr[0]) + len(self._dadr))
         self._aslice = slice(int(self._act[0]), int(self._act[0]) + len(self._act))
+        self._qpos = self.data.qpos[self._qslice]  # views of MjData's memory, fixed
+        self._qvel = self.data.qvel[self._dslice]
         n_arm = len(PR2_ARM_JOINTS)
         self._err, self._tmp, self._iterm = np.zeros(n_arm), np.zeros(n_arm), np.zeros(n_arm)
         gains = np.array([PR2_PID_GAINS[j] for j in PR2_ARM_JOINTS], dtype=np.float64)
@@ -110,6 +129,7 @@ class CuttingEnv:
         self.truth: GroundTruth | None = None
         self.outcome: Outcome | None = None
         self.clipped_targets = 0
+        self._period = make_period(self, physics)
 
     # ------------------------------------------------------------------ demonstration
     def demonstration(self, seed: int = 0) -> Demonstration:
@@ -163,7 +183,6 @@ class CuttingEnv:
         d.qvel[:] = 0.0
         d.qfrc_applied[self._dadr] = self._residual
         mujoco.mj_forward(m, d)
-        self._q_target = np.array(ik.q, dtype=np.float64)
         # The arm has been holding the knife at the start: its integrators carry the
         # knife's weight (the counterbalance springs carry the arm's), as at steady state.
         hold = d.qfrc_bias[self._dadr] - d.qfrc_gravcomp[self._dadr] - self._residual
@@ -177,7 +196,7 @@ class CuttingEnv:
         self._noise = np.zeros((0, len(PR2_ARM_JOINTS)))
         self._noise_i = 0
         self._effort = self._measure(self._command)
-        self.tissue = TissueModel(
+        self.tissue = self._period.tissue_type(
             fruit,
             reference_speed=cfg.tissue.reference_speed,
             n_samples=cfg.tissue.edge_samples,
@@ -189,6 +208,7 @@ class CuttingEnv:
         )
         self.outcome = None
         self.clipped_targets = 0
+        self._period.reset()
         self._margin_sum = 0.0
         self._margin_n = 0
         self._stamp = 0
@@ -238,97 +258,20 @@ class CuttingEnv:
                 f"q_target must have shape ({n},), one target per arm joint; got shape "
                 f"{target.shape}"
             )
-        if not np.all(np.isfinite(target)):
+        if not (math.isfinite(target.sum()) or np.all(np.isfinite(target))):
             raise InvalidValueError(
                 f"q_target must be finite; got {target.tolist()} (no NaN is ever sent to the arm)"
             )
-        clipped = np.clip(target, self._lower, self._upper)
-        if np.any(clipped != target):
-            self.clipped_targets += 1
-        self._q_target = clipped
-        m, d = self.model, self.data
-        dt = self._dt
-        kp, ki, kd, iclamp, lim = self._kp, self._ki, self._kd, self._iclamp, self._effort_limit
-        tissue = self.tissue
-        fruit = self.fruit
-        assert fruit is not None
-        edge_site, knife_body = self._edge_site, self._knife_body
-        vel6 = self._vel6
-        xfrc = d.xfrc_applied[knife_body]
-        qpos, qvel, ctrl = d.qpos[self._qslice], d.qvel[self._dslice], d.ctrl[self._aslice]
-        err, tmp, i_term, u = self._err, self._tmp, self._iterm, self._command
-        integral = self._integral
-        site_type = mujoco.mjtObj.mjOBJ_SITE
-        max_depth = 0.0
-        max_force = 0.0
-        sample = None
-        t0 = d.time
-        for k in range(self._n_sub):
-            mujoco.mj_step1(m, d)
-            # PR2 joint PID (control_toolbox::Pid with anti-windup clamp on the i-term),
-            # in place on preallocated buffers.
-            np.subtract(clipped, qpos, out=err)
-            np.multiply(err, dt, out=tmp)
-            integral += tmp
-            np.multiply(ki, integral, out=i_term)
-            if (np.abs(i_term) > iclamp).any():
-                np.clip(i_term, -iclamp, iclamp, out=i_term)
-                np.divide(i_term, ki, out=integral)
-            np.multiply(kp, err, out=u)
-            u += i_term
-            np.multiply(kd, qvel, out=tmp)
-            u -= tmp
-            np.clip(u, -lim, lim, out=u)
-            ctrl[:] = u
-            # Tissue force on the blade, applied at the edge: force and moment about the COM.
-            point = d.site_xpos[edge_site].copy()
-            mujoco.mj_objectVelocity(m, d, site_type, edge_site, vel6, 0)
-            xmat = d.site_xmat[edge_site]
-            e = xmat[0::3]
-            nrm = xmat[1::3]
-            c = -xmat[2::3]
-            sample = tissue.step(point, vel6[3:], e, nrm, c, dt)
-            f = sample.force
-            fx, fy, fz = float(f[0]), float(f[1]), float(f[2])
-            com = d.xipos[knife_body]
-            rx, ry, rz = (
-                float(point[0] - com[0]),
-                float(point[1] - com[1]),
-                float(point[2] - com[2]),
-            )
-            xfrc[0], xfrc[1], xfrc[2] = fx, fy, fz
-            xfrc[3], xfrc[4], xfrc[5] = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
-            mujoco.mj_step2(m, d)
-            depth = sample.peel_depth
-            if depth > max_depth:
-                max_depth = depth
-            fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
-            if fmag > max_force:
-                max_force = fmag
-            if sample.medium != AIR:
-                self._margin_sum += sample.pulp_margin
-                self._margin_n += 1
-            if self.outcome is None:
-                self._check_outcome(sample.peel_depth, sample.pulp_margin, t0 + (k + 1) * dt)
-        if not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
+        truth = self._period.run(target)
+        if not self._period.finite:
             raise SimulationDiverged(
-                f"trial seed {self._seed}: the physics diverged at t={d.time:.3f} s "
+                f"trial seed {self._seed}: the physics diverged at t={self.data.time:.3f} s "
                 "(non-finite joint state); the trial cannot continue"
             )
-        # The effort sensor: only the tick's last sample is observable through RobotState.
-        self._effort = self._measure(self._command)
+        # The effort sensor sampled the last command: only the tick's last sample is
+        # observable through RobotState.
         self._stamp += 1
-        assert sample is not None
-        self.truth = GroundTruth(
-            medium=MEDIUM_NAMES[sample.medium],
-            peel_depth=max_depth,
-            pulp_margin=sample.pulp_margin,
-            peel_fraction=sample.peel_fraction,
-            force=sample.force.copy(),
-            max_force=max_force,
-            edge_position=sample.point,
-            edge_depth=self.tissue.edge_depth,
-        )
+        self.truth = truth
         return self._state()
 
     # ------------------------------------------------------------------ outcome
@@ -423,27 +366,32 @@ class CuttingEnv:
         xmat = self.data.site_xmat[self._edge_site].reshape(3, 3)
         return xmat[:, 0].copy(), xmat[:, 1].copy(), -xmat[:, 2].copy()
 
-    def _measure(self, command: np.ndarray) -> np.ndarray:
-        sensor = self.scenario.sensor
+    def _noise_row(self) -> np.ndarray:
+        """The sensor noise of the next sample (drawn 1024 samples at a time)."""
         if self._noise_i >= len(self._noise):
-            self._noise = sensor.noise_std * self._noise_rng.standard_normal(
+            self._noise = self.scenario.sensor.noise_std * self._noise_rng.standard_normal(
                 (1024, len(PR2_ARM_JOINTS))
             )
             self._noise_i = 0
-        value = command + self._offset + self._noise[self._noise_i]
+        row = self._noise[self._noise_i]
         self._noise_i += 1
+        return row
+
+    def _measure(self, command: np.ndarray) -> np.ndarray:
+        sensor = self.scenario.sensor
+        value = command + self._offset + self._noise_row()
         if sensor.quantum > 0.0:
             value = np.round(value / sensor.quantum) * sensor.quantum
         return value
 
+    def _pose(self, q: np.ndarray) -> Pose:
+        """The tool pose at joint state ``q``: the last period's, once one has run."""
+        return self._period.tool_pose(q) if self._stamp > 0 else self.arm._fk(q)
+
     def _state(self) -> RobotState:
-        d = self.data
-        q = d.qpos[self._qadr].copy()
-        return RobotState(
-            t=float(d.time),
-            q=q,
-            dq=d.qvel[self._dadr].copy(),
-            effort=self._effort.copy(),
-            tool_pose=self.arm.fk(q),
-            stamp=self._stamp,
+        # The joint state is finite (step checks it), the effort is the sensor model's of
+        # a clipped command: the state needs no second check.
+        q = self._qpos.copy()
+        return RobotState._trusted(
+            self.data.time, q, self._qvel.copy(), self._effort.copy(), self._pose(q), self._stamp
         )

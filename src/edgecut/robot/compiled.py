@@ -1,0 +1,338 @@
+"""The arm model's per-tick kinematics compiled with Numba: FK and one DLS IK step.
+
+:func:`ik_step` is :meth:`edgecut.robot.ArmModel.ik_step`'s ``_step`` (kinematics, pose
+error, Jacobian, the damped-least-squares solve with the null-space posture term, the
+joint-limit passes, the velocity scaling and the clamp) in one call, on the arm's private
+``MjData`` and its preallocated arrays; :func:`forward` is its FK. Both call MuJoCo's own
+C functions (``mj_kinematics``, ``mj_jacSite``, ``mju_cholFactor``, ``mju_mulQuat``, ...:
+:mod:`edgecut.robot.mjlib`) in the order the Python path calls their bindings, so the two
+agree to rounding (the root-frame rotations and the masked products are plain loops here
+where the Python path calls numpy's ``matmul``). The Python path stays the reference:
+``ArmModel(..., compiled=False)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from edgecut.robot.mjlib import ADDRESS, ccall
+
+__all__ = ["ARM_FUNCTIONS", "forward", "ik_step", "ik_steps"]
+
+ARM_FUNCTIONS = np.array(
+    [
+        ADDRESS[name]
+        for name in (
+            "mj_kinematics",
+            "mj_comPos",
+            "mj_jacSite",
+            "mju_mat2Quat",
+            "mju_mulQuat",
+            "mju_negQuat",
+            "mju_quat2Vel",
+            "mju_mulMatMatT",
+            "mju_cholFactor",
+            "mju_cholSolve",
+            "mju_mulMatVec",
+            "mju_mulMatTVec",
+        )
+    ],
+    dtype=np.uint64,
+)
+"""The addresses the kernels call, in the order of the indices below."""
+_KIN, _COMPOS, _JACSITE, _MAT2QUAT, _MULQUAT, _NEGQUAT, _QUAT2VEL = 0, 1, 2, 3, 4, 5, 6
+_MULMATMATT, _CHOLFACTOR, _CHOLSOLVE, _MULMATVEC, _MULMATTVEC = 7, 8, 9, 10, 11
+_MINDIAG = 1e-12
+_NULLSPACE_EPS = 1e-9
+
+
+@njit(cache=True, nogil=True, inline="always")
+def _ptr(a: np.ndarray) -> np.uint64:
+    return np.uint64(a.ctypes.data)
+
+
+@njit(cache=True, nogil=True)
+def forward(
+    fn: np.ndarray,
+    model: int,
+    data: int,
+    q: np.ndarray,
+    qpos: np.ndarray,
+    qadr: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    root: np.ndarray,
+    root_quat_inv: np.ndarray,
+    pos: np.ndarray,
+    quat: np.ndarray,
+    quat_world: np.ndarray,
+) -> None:
+    """FK: ``q`` into the arm's data, ``mj_kinematics``, the tool pose into ``pos``, ``quat``.
+
+    The pose is in the root frame; ``root`` is (4, 3): the root's rotation transposed, then
+    its position; all-zero rows 0-2 mean the root is the world frame.
+    """
+    m, d = np.uint64(model), np.uint64(data)
+    for j in range(q.shape[0]):
+        qpos[qadr[j]] = q[j]
+    ccall(fn[_KIN], (m, d))
+    if root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0:
+        for i in range(3):
+            pos[i] = site_xpos[i]
+        ccall(fn[_MAT2QUAT], (_ptr(quat), _ptr(site_xmat)))
+        return
+    t0 = site_xpos[0] - root[3, 0]
+    t1 = site_xpos[1] - root[3, 1]
+    t2 = site_xpos[2] - root[3, 2]
+    for i in range(3):
+        pos[i] = root[i, 0] * t0 + root[i, 1] * t1 + root[i, 2] * t2
+    ccall(fn[_MAT2QUAT], (_ptr(quat_world), _ptr(site_xmat)))
+    ccall(fn[_MULQUAT], (_ptr(quat), _ptr(root_quat_inv), _ptr(quat_world)))
+
+
+@njit(cache=True, nogil=True)
+def _solve(
+    fn: np.ndarray,
+    q: np.ndarray,
+    lam2: float,
+    kpost: float,
+    jac_full: np.ndarray,
+    err_full: np.ndarray,
+    free: np.ndarray,
+    fixed: np.ndarray,
+    masked: bool,
+    work: np.ndarray,
+    posture: np.ndarray,
+    dq: np.ndarray,
+) -> None:
+    """One DLS solve into ``dq`` (``_solve`` of :class:`~edgecut.robot.ArmModel`)."""
+    n = q.shape[0]
+    jac = work[0 : 6 * n].reshape(6, n)
+    err = work[6 * n : 6 * n + 6]
+    jjt = work[6 * n + 6 : 6 * n + 42].reshape(6, 6)
+    a = work[6 * n + 42 : 6 * n + 78].reshape(6, 6)
+    v6a = work[6 * n + 78 : 6 * n + 84]
+    v6b = work[6 * n + 84 : 6 * n + 90]
+    v6c = work[6 * n + 90 : 6 * n + 96]
+    z = work[6 * n + 96 : 7 * n + 96]
+    if masked:
+        for r in range(6):
+            s = 0.0
+            for j in range(n):
+                jac[r, j] = jac_full[r, j] * free[j]
+                s += jac_full[r, j] * fixed[j]
+            err[r] = err_full[r] - s
+    else:
+        jac[:, :] = jac_full
+        err[:] = err_full
+    i6, inn = np.int32(6), np.int32(n)
+    ccall(fn[_MULMATMATT], (_ptr(jjt), _ptr(jac), _ptr(jac), i6, inn, i6))
+    a[:, :] = jjt
+    for i in range(6):
+        a[i, i] += lam2
+    ccall(fn[_CHOLFACTOR], (_ptr(a), i6, _MINDIAG))
+    ccall(fn[_CHOLSOLVE], (_ptr(v6a), _ptr(a), _ptr(err), i6))
+    if kpost > 0.0:
+        for j in range(n):
+            z[j] = (posture[j] - q[j]) * kpost
+            if masked:
+                z[j] *= free[j]
+        a[:, :] = jjt
+        for i in range(6):
+            a[i, i] += _NULLSPACE_EPS
+        ccall(fn[_CHOLFACTOR], (_ptr(a), i6, _MINDIAG))
+        ccall(fn[_MULMATVEC], (_ptr(v6b), _ptr(jac), _ptr(z), i6, inn))
+        ccall(fn[_CHOLSOLVE], (_ptr(v6c), _ptr(a), _ptr(v6b), i6))
+        for i in range(6):
+            v6a[i] -= v6c[i]
+        ccall(fn[_MULMATTVEC], (_ptr(dq), _ptr(jac), _ptr(v6a), i6, inn))
+        for j in range(n):
+            dq[j] += z[j]
+    else:
+        ccall(fn[_MULMATTVEC], (_ptr(dq), _ptr(jac), _ptr(v6a), i6, inn))
+    if masked:
+        for j in range(n):
+            dq[j] += fixed[j]
+
+
+@njit(cache=True, nogil=True)
+def _violates(
+    q: np.ndarray, dq: np.ndarray, qn: np.ndarray, lower: np.ndarray, upper: np.ndarray
+) -> bool:
+    """Whether ``q + dq`` (stored into ``qn``) leaves the joint limits."""
+    over = False
+    for j in range(q.shape[0]):
+        qn[j] = q[j] + dq[j]
+        if qn[j] - upper[j] > 0.0:
+            over = True
+    if over:
+        return True
+    for j in range(q.shape[0]):
+        if qn[j] - lower[j] < 0.0:
+            return True
+    return False
+
+
+@njit(cache=True, nogil=True)
+def ik_steps(
+    iterations: int,
+    fn: np.ndarray,
+    model: int,
+    data: int,
+    site_id: int,
+    q: np.ndarray,
+    tpos: np.ndarray,
+    tquat: np.ndarray,
+    inv_limit: np.ndarray,
+    inv_scale: float,
+    lam2: float,
+    kpost: float,
+    qpos: np.ndarray,
+    qadr: np.ndarray,
+    dadr: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    root: np.ndarray,
+    root_quat_inv: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    posture: np.ndarray,
+    jacp: np.ndarray,
+    jacr: np.ndarray,
+    jac: np.ndarray,
+    err: np.ndarray,
+    pose: np.ndarray,
+    work: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """``iterations`` (>= 1) :func:`ik_step` calls in a row, each from the last's result."""
+    start = q.copy()
+    for _ in range(iterations):
+        ik_step(
+            fn, model, data, site_id, start, tpos, tquat, inv_limit, inv_scale, lam2, kpost,
+            qpos, qadr, dadr, site_xpos, site_xmat, root, root_quat_inv, lower, upper,
+            posture, jacp, jacr, jac, err, pose, work, out,
+        )  # fmt: skip
+        start[:] = out
+
+
+@njit(cache=True, nogil=True)
+def ik_step(
+    fn: np.ndarray,
+    model: int,
+    data: int,
+    site_id: int,
+    q: np.ndarray,
+    tpos: np.ndarray,
+    tquat: np.ndarray,
+    inv_limit: np.ndarray,
+    inv_scale: float,
+    lam2: float,
+    kpost: float,
+    qpos: np.ndarray,
+    qadr: np.ndarray,
+    dadr: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    root: np.ndarray,
+    root_quat_inv: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    posture: np.ndarray,
+    jacp: np.ndarray,
+    jacr: np.ndarray,
+    jac: np.ndarray,
+    err: np.ndarray,
+    pose: np.ndarray,
+    work: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """One DLS IK step from ``q`` toward (``tpos``, ``tquat``) into ``out``.
+
+    ``inv_limit`` empty: no velocity limit. ``pose`` (3 + 4 + 4 + 4) receives the tool
+    position and quaternion and holds the quaternion scratch; ``err`` the pose error (6),
+    ``jac`` the root-frame Jacobian (6, n), as the Python path leaves them.
+    """
+    n = q.shape[0]
+    m, d = np.uint64(model), np.uint64(data)
+    pos, quat = pose[0:3], pose[3:7]
+    quat_world, quat_inv, quat_err = pose[7:11], pose[11:15], pose[15:19]
+    forward(
+        fn,
+        model,
+        data,
+        q,
+        qpos,
+        qadr,
+        site_xpos,
+        site_xmat,
+        root,
+        root_quat_inv,
+        pos,
+        quat,
+        quat_world,
+    )
+    for i in range(3):
+        err[i] = tpos[i] - pos[i]
+    ccall(fn[_NEGQUAT], (_ptr(quat_inv), _ptr(quat)))
+    ccall(fn[_MULQUAT], (_ptr(quat_err), _ptr(tquat), _ptr(quat_inv)))
+    ccall(fn[_QUAT2VEL], (_ptr(err[3:]), _ptr(quat_err), 1.0))
+    ccall(fn[_COMPOS], (m, d))
+    ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
+    identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
+    for j in range(n):
+        c = dadr[j]
+        for i in range(3):
+            if identity:
+                jac[i, j] = jacp[i, c]
+                jac[3 + i, j] = jacr[i, c]
+            else:
+                jac[i, j] = (
+                    root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
+                )
+                jac[3 + i, j] = (
+                    root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
+                )
+    dq = work[7 * n + 96 : 8 * n + 96]
+    qn = work[8 * n + 96 : 9 * n + 96]
+    free = work[9 * n + 96 : 10 * n + 96]
+    fixed = work[10 * n + 96 : 11 * n + 96]
+    _solve(fn, q, lam2, kpost, jac, err, free, fixed, False, work, posture, dq)
+    if _violates(q, dq, qn, lower, upper):
+        # Stop the offending joints at their limit and re-solve for the others; each pass
+        # removes at least one joint, so this ends.
+        free[:] = 1.0
+        fixed[:] = 0.0
+        for _ in range(n):
+            any_out = False
+            for j in range(n):
+                if free[j] > 0.0 and (qn[j] > upper[j] or qn[j] < lower[j]):
+                    any_out = True
+            if not any_out:
+                break
+            for j in range(n):
+                if free[j] > 0.0:
+                    if qn[j] > upper[j]:
+                        fixed[j] = upper[j] - q[j]
+                        free[j] = 0.0
+                    elif qn[j] < lower[j]:
+                        fixed[j] = lower[j] - q[j]
+                        free[j] = 0.0
+            _solve(fn, q, lam2, kpost, jac, err, free, fixed, True, work, posture, dq)
+            if not _violates(q, dq, qn, lower, upper):
+                break
+    if inv_limit.shape[0] > 0:
+        ratio = 0.0
+        for j in range(n):
+            r = abs(dq[j]) * inv_limit[j]
+            if j == 0 or r > ratio:
+                ratio = r
+        ratio *= inv_scale
+        if ratio > 1.0:
+            for j in range(n):
+                dq[j] /= ratio
+    for j in range(n):
+        v = q[j] + dq[j]
+        v = min(v, upper[j])
+        out[j] = max(v, lower[j])

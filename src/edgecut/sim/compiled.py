@@ -1,0 +1,176 @@
+"""The compiled world's Python side: a fruit and its tissue law packed into flat arrays.
+
+:class:`CompiledTissue` is :class:`~edgecut.sim.tissue.TissueModel` on the compiled
+kernel (:func:`edgecut.sim.kernels.tissue_step`), with the same constructor and the same
+:meth:`~CompiledTissue.step`; :class:`~edgecut.sim.env.CuttingEnv` keeps one per trial and
+hands its arrays to :func:`edgecut.sim.kernels.control_period`, which runs a whole
+control period without returning to Python.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from edgecut.sim.fruit import CLAMP_WIDTH, MIN_EDGE_LENGTH, Fruit, MediumProperties
+from edgecut.sim.kernels import FRUIT_FIELDS, SAMPLE_FIELDS, TISSUE_FIELDS, tissue_step
+from edgecut.sim.tissue import TissueSample
+
+__all__ = ["CompiledTissue", "pack_fruit"]
+
+
+def pack_fruit(fruit: Fruit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The fruit's geometry as the kernels read it: ``(fields, waves, phases, amps)``.
+
+    ``fields`` follows :data:`~edgecut.sim.kernels.FRUIT_FIELDS`; ``waves`` is the (3, K)
+    wave matrix of :meth:`Fruit.locate` (directions times 2π times frequencies).
+    """
+    fields = np.array(
+        [
+            *np.asarray(fruit.center, dtype=np.float64),
+            fruit.radius,
+            fruit.inner_radius,
+            fruit._rb_lo,
+            fruit._rb_hi,
+            fruit.half_angle,
+            1.0 if fruit._irregular else 0.0,
+            MIN_EDGE_LENGTH,
+            CLAMP_WIDTH,
+        ],
+        dtype=np.float64,
+    )
+    assert fields.shape == (len(FRUIT_FIELDS),)
+    waves = np.ascontiguousarray(fruit._w, dtype=np.float64).reshape(3, -1)
+    phases = np.ascontiguousarray(fruit.wave_phases, dtype=np.float64)
+    amps = np.ascontiguousarray(fruit.wave_amps, dtype=np.float64)
+    return fields, waves, phases, amps
+
+
+class CompiledTissue:
+    """The tissue force law of :mod:`edgecut.sim.tissue`, compiled; same arguments.
+
+    Args:
+        fruit: The fruit of this trial.
+        reference_speed: ``v_0`` (m/s).
+        n_samples: ``K``, edge samples.
+        blade_length: Length of the blade's edge (m); caps ``L``.
+        side_probe: ``h`` (m).
+        gradient: ``A``, the pulp's extra toughness at the boundary.
+        gradient_length: ``λ`` (m).
+        deflection: The wedge-opening load's factor.
+    """
+
+    def __init__(
+        self,
+        fruit: Fruit,
+        *,
+        reference_speed: float = 0.005,
+        n_samples: int = 5,
+        blade_length: float = 0.08,
+        side_probe: float = 0.001,
+        gradient: float = 0.0,
+        gradient_length: float = 0.002,
+        deflection: float = 0.0,
+    ) -> None:
+        self.fruit = fruit
+        self.n_samples = int(n_samples)
+        self.fields, self.waves, self.phases, self.amps = pack_fruit(fruit)
+        peel = fruit.peel
+        self.params = np.array(
+            [
+                reference_speed,
+                blade_length,
+                side_probe,
+                gradient,
+                gradient_length,
+                deflection,
+                fruit.pulp.toughness,
+                peel.yield_per_depth,
+                peel.friction * peel.clamping_per_depth,
+            ],
+            dtype=np.float64,
+        )
+        assert self.params.shape == (len(TISSUE_FIELDS),)
+        props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
+        self.table = np.array(
+            [
+                [0.0] * 6
+                if p is None
+                else [
+                    p.toughness,
+                    p.friction * p.clamping,
+                    p.viscosity,
+                    p.stiffness,
+                    p.yield_force,
+                    p.friction,
+                ]
+                for p in props
+            ],
+            dtype=np.float64,
+        )
+        k = self.n_samples
+        self.spread = np.linspace(-0.5, 0.5, k) if k > 1 else np.zeros(1)
+        self.state = np.zeros(2)
+        """The lateral element: its force (N) and offset (m)."""
+        self.sample = np.zeros(len(SAMPLE_FIELDS))
+        self.depth = np.full(k, math.nan)
+        self._media = np.empty(3 * k, dtype=np.int64)
+        self._depths = np.empty(3 * k)
+        self._stepped = False
+
+    @property
+    def edge_depth(self) -> float:
+        """Signed distance (m) to the boundary of the edge sample nearest the peel."""
+        return max(self.depth.tolist()) if self._stepped else math.nan
+
+    def reset(self) -> None:
+        """Forget the lateral offset (a new cut)."""
+        self.state[:] = 0.0
+
+    def step(
+        self,
+        edge_mid: np.ndarray,
+        velocity: np.ndarray,
+        e: np.ndarray,
+        n: np.ndarray,
+        c: np.ndarray,
+        dt: float,
+    ) -> TissueSample:
+        """Advance the lateral element by ``dt`` and return the force on the blade."""
+        point = np.ascontiguousarray(edge_mid, dtype=np.float64)
+        tissue_step(
+            point,
+            np.ascontiguousarray(velocity, dtype=np.float64),
+            np.ascontiguousarray(e, dtype=np.float64),
+            np.ascontiguousarray(n, dtype=np.float64),
+            np.ascontiguousarray(c, dtype=np.float64),
+            float(dt),
+            self.fields,
+            self.waves,
+            self.phases,
+            self.amps,
+            self.params,
+            self.table,
+            self.spread,
+            self.state,
+            self.sample,
+            self.depth,
+            self._media,
+            self._depths,
+        )
+        self._stepped = True
+        return self.sample_tuple(point)
+
+    def sample_tuple(self, point: np.ndarray) -> TissueSample:
+        """The last step's answer as a :class:`~edgecut.sim.tissue.TissueSample`."""
+        s = self.sample
+        return TissueSample(
+            force=s[:3].copy(),
+            point=point,
+            medium=int(s[3]),
+            peel_depth=float(s[4]),
+            pulp_margin=float(s[5]),
+            peel_fraction=float(s[6]),
+            lateral_offset=float(s[7]),
+        )

@@ -1,0 +1,298 @@
+"""One control period of the world's physics: compiled, or the pure-Python reference.
+
+:class:`~edgecut.sim.env.CuttingEnv` runs every control period through one of these:
+
+* :class:`CompiledPeriod` (``physics="compiled"``, the default): one call of
+  :func:`edgecut.sim.kernels.control_period`, which runs all the physics steps of the
+  period, PID, tissue law, wrench, ``mj_step1`` / ``mj_step2`` and outcome checks, in
+  machine code without the GIL;
+* :class:`PythonPeriod` (``physics="python"``): the same steps written in Python and
+  numpy around MuJoCo's Python bindings, with :class:`~edgecut.sim.tissue.TissueModel`:
+  the reference the compiled one is tested against, and the world of edgecut 0.1.
+
+Both clip the target to the joint limits, sample the effort sensor after the period,
+record the first failure on the environment (:meth:`CuttingEnv._check_outcome`) and
+return the period's ground truth (:class:`~edgecut.sim.outcome.GroundTruth`).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING, Literal
+
+import mujoco
+import numpy as np
+
+from edgecut.robot import mjlib
+from edgecut.robot.base import Pose
+from edgecut.robot.compiled import ARM_FUNCTIONS
+from edgecut.sim import kernels
+from edgecut.sim.compiled import CompiledTissue
+from edgecut.sim.fruit import AIR, MEDIUM_NAMES
+from edgecut.sim.outcome import GroundTruth
+from edgecut.sim.tissue import TissueModel
+
+if TYPE_CHECKING:
+    from edgecut.sim.env import CuttingEnv
+
+__all__ = ["PHYSICS", "Physics", "CompiledPeriod", "PythonPeriod", "make_period"]
+
+Physics = Literal["compiled", "python"]
+PHYSICS: tuple[Physics, ...] = ("compiled", "python")
+"""The implementations of a control period, by name."""
+
+
+class PythonPeriod:
+    """The pure-Python control period (the reference)."""
+
+    tissue_type = TissueModel
+
+    def __init__(self, env: CuttingEnv) -> None:
+        self.env = env
+        self.finite = True
+
+    def reset(self) -> None:
+        """Start a trial (nothing to do: the state lives on the environment)."""
+
+    def tool_pose(self, q: np.ndarray) -> Pose:
+        """The arm model's FK of the joint state ``q``."""
+        return self.env.arm._fk(q)
+
+    def run(self, request: np.ndarray) -> GroundTruth:
+        """Advance one control period toward the joint targets ``request``.
+
+        Targets beyond the joint limits are clipped to them (and counted); after the
+        period the effort sensor samples the last command.
+        """
+        env = self.env
+        clipped = np.clip(request, env._lower, env._upper)
+        if np.any(clipped != request):
+            env.clipped_targets += 1
+        m, d = env.model, env.data
+        dt = env._dt
+        kp, ki, kd, iclamp, lim = env._kp, env._ki, env._kd, env._iclamp, env._effort_limit
+        tissue = env.tissue
+        edge_site, knife_body = env._edge_site, env._knife_body
+        vel6 = env._vel6
+        xfrc = d.xfrc_applied[knife_body]
+        qpos, qvel, ctrl = d.qpos[env._qslice], d.qvel[env._dslice], d.ctrl[env._aslice]
+        err, tmp, i_term, u = env._err, env._tmp, env._iterm, env._command
+        integral = env._integral
+        site_type = mujoco.mjtObj.mjOBJ_SITE
+        max_depth = 0.0
+        max_force = 0.0
+        sample = None
+        t0 = d.time
+        for k in range(env._n_sub):
+            mujoco.mj_step1(m, d)
+            # PR2 joint PID (control_toolbox::Pid with anti-windup clamp on the i-term),
+            # in place on preallocated buffers.
+            np.subtract(clipped, qpos, out=err)
+            np.multiply(err, dt, out=tmp)
+            integral += tmp
+            np.multiply(ki, integral, out=i_term)
+            if (np.abs(i_term) > iclamp).any():
+                np.clip(i_term, -iclamp, iclamp, out=i_term)
+                np.divide(i_term, ki, out=integral)
+            np.multiply(kp, err, out=u)
+            u += i_term
+            np.multiply(kd, qvel, out=tmp)
+            u -= tmp
+            np.clip(u, -lim, lim, out=u)
+            ctrl[:] = u
+            # Tissue force on the blade, applied at the edge: force and moment about the COM.
+            point = d.site_xpos[edge_site].copy()
+            mujoco.mj_objectVelocity(m, d, site_type, edge_site, vel6, 0)
+            xmat = d.site_xmat[edge_site]
+            e = xmat[0::3]
+            nrm = xmat[1::3]
+            c = -xmat[2::3]
+            sample = tissue.step(point, vel6[3:], e, nrm, c, dt)
+            f = sample.force
+            fx, fy, fz = float(f[0]), float(f[1]), float(f[2])
+            com = d.xipos[knife_body]
+            rx, ry, rz = (
+                float(point[0] - com[0]),
+                float(point[1] - com[1]),
+                float(point[2] - com[2]),
+            )
+            xfrc[0], xfrc[1], xfrc[2] = fx, fy, fz
+            xfrc[3], xfrc[4], xfrc[5] = ry * fz - rz * fy, rz * fx - rx * fz, rx * fy - ry * fx
+            mujoco.mj_step2(m, d)
+            depth = sample.peel_depth
+            if depth > max_depth:
+                max_depth = depth
+            fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
+            if fmag > max_force:
+                max_force = fmag
+            if sample.medium != AIR:
+                env._margin_sum += sample.pulp_margin
+                env._margin_n += 1
+            if env.outcome is None:
+                env._check_outcome(sample.peel_depth, sample.pulp_margin, t0 + (k + 1) * dt)
+        assert sample is not None
+        self.finite = bool(np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel)))
+        env._effort = env._measure(env._command)
+        return GroundTruth(
+            medium=MEDIUM_NAMES[sample.medium],
+            peel_depth=max_depth,
+            pulp_margin=sample.pulp_margin,
+            peel_fraction=sample.peel_fraction,
+            force=sample.force.copy(),
+            max_force=max_force,
+            edge_position=sample.point,
+            edge_depth=tissue.edge_depth,
+        )
+
+
+class CompiledPeriod:
+    """The compiled control period: :func:`edgecut.sim.kernels.control_period`."""
+
+    def tool_pose(self, q: np.ndarray) -> Pose:
+        """The tool pose at the period's end (the kernel's FK of the joint state ``q``)."""
+        tool = self.tool
+        return Pose._trusted(tool[0:3].copy(), tool[3:7].copy())
+
+    tissue_type = CompiledTissue
+
+    def __init__(self, env: CuttingEnv) -> None:
+        self.env = env
+        m, d = env.model, env.data
+        self.gains = np.ascontiguousarray(np.stack([env._kp, env._ki, env._kd, env._iclamp]))
+        self.limit = np.ascontiguousarray(env._effort_limit)
+        # MjData's arrays are views of its own memory, fixed for its life: taken once (each
+        # attribute access builds a new numpy wrapper).
+        self.data = d
+        self.addresses = (mjlib.STEP1, mjlib.STEP2, mjlib.OBJECT_VELOCITY, m._address, d._address)
+        self.views = (
+            d.qpos[env._qslice],
+            d.qvel[env._dslice],
+            d.ctrl[env._aslice],
+            self.gains,
+            self.limit,
+        )
+        self.world = (d.qpos, d.qvel, d.site_xpos, d.site_xmat, d.xipos, d.xfrc_applied)
+        self.period = np.zeros(len(kernels.PERIOD_FIELDS))
+        self.point = np.zeros(3)
+        self.scratch = np.zeros(15 + 3 * env.scenario.tissue.edge_samples)
+        self.frames = (int(mujoco.mjtObj.mjOBJ_SITE), env._edge_site, env._knife_body)
+        self.lower, self.upper = env._lower, env._upper
+        self.target = np.zeros(len(env._lower))
+        self.effort = np.zeros(len(env._lower))
+        self.quantum = float(env.scenario.sensor.quantum)
+        self.finite = True
+        arm = env.arm
+        self.arm = (
+            ARM_FUNCTIONS,
+            *arm._addresses,
+            arm._qpos,
+            arm._qadr,
+            arm._site_xpos,
+            arm._site_xmat,
+            arm._root4,
+            arm._root_quat_inv,
+        )
+        self.tool = np.zeros(11)
+
+    def reset(self) -> None:
+        """Start a trial: no outcome, no pulp margin summed; the kernel's fixed arguments.
+
+        Called by :meth:`CuttingEnv.reset` once the trial's fruit, tissue, integrator and
+        sensor offset exist: every array the kernel reads or writes for the trial is
+        gathered here, so a period passes only its time, target and noise.
+        """
+        self.period[:] = 0.0
+        self._gather()
+
+    def _gather(self) -> None:
+        """The kernel's fixed arguments for the environment's current trial."""
+        env = self.env
+        tissue, fruit = env.tissue, env.fruit
+        assert isinstance(tissue, CompiledTissue) and fruit is not None
+        self.tissue = tissue
+        self.fruit = fruit
+        qpos_all, qvel_all, site_xpos, site_xmat, xipos, xfrc = self.world
+        self.fixed = (
+            *self.addresses,
+            env._n_sub,
+            env._dt,
+            self.lower,
+            self.upper,
+            self.target,
+            env._offset,
+            self.quantum,
+            self.effort,
+            *self.views,
+            env._integral,
+            env._command,
+            qpos_all,
+            qvel_all,
+            site_xpos,
+            site_xmat,
+            xipos,
+            xfrc,
+            *self.frames,
+            tissue.fields,
+            tissue.waves,
+            tissue.phases,
+            tissue.amps,
+            tissue.params,
+            tissue.table,
+            tissue.spread,
+            tissue.state,
+            tissue.sample,
+            tissue.depth,
+            self.scratch,
+            self.point,
+            fruit.hold_depth,
+            fruit.tear_margin,
+            self.period,
+            *self.arm,
+            self.tool,
+        )
+
+    def run(self, request: np.ndarray) -> GroundTruth:
+        """Advance one control period toward the joint targets ``request`` (clipped here)."""
+        env = self.env
+        if env.fruit is not self.fruit or env.tissue is not self.tissue:
+            self._gather()  # the trial's fruit or tissue was replaced since the reset
+        tissue = self.tissue
+        period = self.period
+        kernels.control_period(self.data.time, request, env._noise_row(), *self.fixed)
+        tissue._stepped = True
+        (max_depth, max_force, margin_sum, margin_n, kind, t_fail, value, finite, clipped) = (
+            period.tolist()
+        )
+        self.finite = finite != 0.0
+        env._effort = self.effort.copy()
+        if clipped != 0.0:
+            env.clipped_targets += 1
+        env._margin_sum = margin_sum
+        env._margin_n = int(margin_n)
+        if kind != 0.0 and env.outcome is None:
+            stuck = kind == 1.0
+            env._check_outcome(value if stuck else 0.0, 0.0 if stuck else value, t_fail)
+        medium, peel_fraction, pulp_margin = self.sample_fields(tissue.sample)
+        return GroundTruth(
+            medium=MEDIUM_NAMES[medium],
+            peel_depth=max_depth,
+            pulp_margin=pulp_margin,
+            peel_fraction=peel_fraction,
+            force=tissue.sample[:3].copy(),
+            max_force=max_force,
+            edge_position=self.point.copy(),
+            edge_depth=tissue.edge_depth,
+        )
+
+    @staticmethod
+    def sample_fields(sample: np.ndarray) -> tuple[int, float, float]:
+        """Medium code, peel fraction and pulp margin of a kernel's sample array."""
+        _, _, _, medium, _, pulp_margin, peel_fraction, _ = sample.tolist()
+        return int(medium), peel_fraction, pulp_margin
+
+
+def make_period(env: CuttingEnv, physics: str) -> PythonPeriod | CompiledPeriod:
+    """The control period of the named implementation for ``env``."""
+    if physics == "compiled":
+        return CompiledPeriod(env)
+    return PythonPeriod(env)
