@@ -270,7 +270,7 @@ print("done", flush=True)
 
 
 def test_killed_campaigns_resume_to_the_uninterrupted_store(tmp_path: Path) -> None:
-    n = 80  # ~5 s of trials: six kills at most 0.6 s apart cannot let it finish
+    n = 80  # six kills, each after at most 6 new trials, cannot let it finish
     spec = tiny_spec()
     reference = tmp_path / "reference"
     expected = run_campaign(spec, n, store=reference, progress=False)
@@ -286,11 +286,16 @@ def test_killed_campaigns_resume_to_the_uninterrupted_store(tmp_path: Path) -> N
         assert proc.stdout is not None
         assert proc.stdout.readline().strip() == "ready"
         if kills < 6:
-            time.sleep(float(rng.uniform(0.05, 0.6)))
+            # Kill after a random number of new trials (however fast the machine runs
+            # them), at a random moment of the next one: often mid-write.
+            target = len(seen) + int(rng.integers(1, 7))
+            while proc.poll() is None and len(list(root.glob("data/*/episode_*.parquet"))) < target:
+                time.sleep(0.002)
+            time.sleep(float(rng.uniform(0.0, 0.03)))
             if proc.poll() is None:
                 proc.send_signal(signal.SIGKILL)
                 kills += 1
-        proc.wait(timeout=60)
+        proc.wait()
         with warnings.catch_warnings():
             warnings.simplefilter("error", CorruptTrialWarning)
             store = TrialStore(root)

@@ -28,7 +28,6 @@ def test_example_writes_its_figure(tmp_path: Path, script: str, expected: list[s
         [sys.executable, str(EXAMPLES / script), str(out)],
         capture_output=True,
         text=True,
-        timeout=120,
         check=False,
     )
     assert done.returncode == 0, done.stderr

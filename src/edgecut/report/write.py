@@ -67,6 +67,9 @@ class ReportFiles:
 def _save(fig: Figure, folder: Path, name: str) -> tuple[Path, Path, bytes]:
     png, svg = folder / f"{name}.png", folder / f"{name}.svg"
     fig.savefig(png, dpi=110, metadata={"Software": None})
+    # The layout was solved for the PNG: the SVG keeps it rather than solving it again
+    # (the constrained layout is most of the cost of saving a figure of many axes).
+    fig.set_layout_engine("none")
     fig.savefig(svg, format="svg", metadata={"Date": None})
     fig.clear()
     return png, svg, png.read_bytes()

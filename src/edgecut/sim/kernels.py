@@ -98,16 +98,23 @@ PERIOD_FIELDS = (
     "outcome_value",
     "finite",
     "clipped",
+    "edge_depth",
 )
 """What :func:`control_period` keeps in its ``period`` array: the extrema of the period,
 the pulp-margin sums of the trial, the first failure (0 none, 1 stuck, 2 torn), whether
-the joint state is finite after the period (1) or diverged (0), and whether the target
-was clipped to the joint limits (1)."""
+the joint state is finite after the period (1) or diverged (0), whether the target was
+clipped to the joint limits (1), and the signed depth of the edge sample nearest the peel."""
 
 
 @njit(cache=True, nogil=True)
 def _logaddexp0(x: float) -> float:
-    """``np.logaddexp(0.0, x)``, as numpy computes it."""
+    """``np.logaddexp(0.0, x)``, as numpy computes it.
+
+    Beyond ``x = 40`` the correction ``log1p(exp(-x)) < 5e-18`` is under half an ulp of
+    ``x``, so numpy's sum rounds to ``x`` itself: returned without computing it.
+    """
+    if x > 40.0:
+        return x
     if x == 0.0:
         return x + math.log(2.0)
     if x < 0.0:
@@ -498,6 +505,10 @@ def control_period(
         if not math.isfinite(qvel_all[i]):
             finite = 0.0
     period[7] = finite
+    deepest = depth[0]
+    for j in range(1, n_samples):
+        deepest = max(deepest, depth[j])
+    period[9] = deepest
     forward(
         arm_functions,
         arm_model,

@@ -260,7 +260,7 @@ class CompiledPeriod:
         period = self.period
         kernels.control_period(self.data.time, request, env._noise_row(), *self.fixed)
         tissue._stepped = True
-        (max_depth, max_force, margin_sum, margin_n, kind, t_fail, value, finite, clipped) = (
+        (max_depth, max_force, margin_sum, margin_n, kind, t_fail, value, finite, clipped, deep) = (
             period.tolist()
         )
         self.finite = finite != 0.0
@@ -281,7 +281,7 @@ class CompiledPeriod:
             force=tissue.sample[:3].copy(),
             max_force=max_force,
             edge_position=self.point.copy(),
-            edge_depth=tissue.edge_depth,
+            edge_depth=deep,
         )
 
     @staticmethod
