@@ -14,7 +14,7 @@ from edgecut.config import Scenario
 from edgecut.sim import CuttingEnv, FruitSampler, TissueModel
 from edgecut.sim.compiled import CompiledTissue, pack_fruit
 from edgecut.sim.fruit import AIR, PEEL, PULP
-from edgecut.sim.kernels import locate_point
+from edgecut.sim.tissue_kernels import locate_point
 
 SCENARIO = Scenario.default()
 SAMPLER = FruitSampler.from_scenario(SCENARIO)

@@ -14,8 +14,8 @@ import math
 import numpy as np
 
 from edgecut.sim.fruit import CLAMP_WIDTH, MIN_EDGE_LENGTH, Fruit, MediumProperties
-from edgecut.sim.kernels import FRUIT_FIELDS, SAMPLE_FIELDS, TISSUE_FIELDS, tissue_step
-from edgecut.sim.tissue import TissueSample
+from edgecut.sim.tissue import TissueSample, edge_sample_depths
+from edgecut.sim.tissue_kernels import FRUIT_FIELDS, SAMPLE_FIELDS, TISSUE_FIELDS, tissue_step
 
 __all__ = ["CompiledTissue", "pack_fruit"]
 
@@ -111,6 +111,8 @@ class CompiledTissue:
         )
         k = self.n_samples
         self.spread = np.linspace(-0.5, 0.5, k) if k > 1 else np.zeros(1)
+        self._spread_col = self.spread[:, None].copy()
+        self.blade_length = float(blade_length)
         self.state = np.zeros(2)
         """The lateral element: its force (N) and offset (m)."""
         self.sample = np.zeros(len(SAMPLE_FIELDS))
@@ -123,6 +125,10 @@ class CompiledTissue:
     def edge_depth(self) -> float:
         """Signed distance (m) to the boundary of the edge sample nearest the peel."""
         return max(self.depth.tolist()) if self._stepped else math.nan
+
+    def edge_depths(self, edge_mid: np.ndarray, e: np.ndarray) -> np.ndarray:
+        """:meth:`edgecut.sim.tissue.TissueModel.edge_depths`: the same geometry, in numpy."""
+        return edge_sample_depths(self.fruit, self._spread_col, self.blade_length, edge_mid, e)
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""

@@ -43,7 +43,7 @@ from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
 from edgecut.sim.fruit import MEDIUM_NAMES, Fruit, FruitSampler
 from edgecut.sim.outcome import GroundTruth, Outcome
 from edgecut.sim.physics import PHYSICS, Physics, make_period
-from edgecut.sim.world import EDGE_SITE, KNIFE_BODY, ROOT_BODY, TOOL_SITE, build_world_spec
+from edgecut.sim.world import EDGE_SITE, KNIFE_BODY, ROOT_BODY, TOOL_SITE, world_model
 
 __all__ = ["CuttingEnv"]
 
@@ -79,11 +79,9 @@ class CuttingEnv:
         self.physics = physics
         self.knife = knife
         phys = self.scenario.physics
-        spec = build_world_spec(knife)
-        spec.option.timestep = phys.timestep
-        self.model = spec.compile()
-        # A diverging state must raise SimulationDiverged, not be silently reset by MuJoCo.
-        self.model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+        # Shared by every world of this knife and timestep (read-only while stepping); a
+        # diverging state raises SimulationDiverged instead of MuJoCo's silent reset.
+        self.model = world_model(knife, float(phys.timestep))
         self.data = mujoco.MjData(self.model)
         self.arm = ArmModel(
             self.model,

@@ -59,10 +59,23 @@ import numpy as np
 
 from edgecut.sim.fruit import PEEL, PULP, Fruit, MediumProperties
 
-__all__ = ["TissueSample", "TissueModel"]
+__all__ = ["TissueSample", "TissueModel", "edge_sample_depths"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
+
+
+def edge_sample_depths(
+    fruit: Fruit, spread_col: np.ndarray, blade_length: float, edge_mid: np.ndarray, e: np.ndarray
+) -> np.ndarray:
+    """Signed depth (m) of the edge samples at ``spread_col`` (K, 1) fractions of the edge.
+
+    The edge's middle is at ``edge_mid``, along the unit vector ``e``, its length the
+    wedge's chord capped at ``blade_length``: positive in the peel, negative in the pulp.
+    """
+    length = min(fruit.edge_length(edge_mid), blade_length)
+    pts = np.asarray(edge_mid, dtype=np.float64) + spread_col * length * np.asarray(e)
+    return fruit._locate(pts)[1]
 
 
 class TissueSample(NamedTuple):
@@ -166,9 +179,7 @@ class TissueModel:
         For an edge whose middle is at ``edge_mid`` along the unit vector ``e``: positive in
         the peel, negative in the pulp. Pure geometry; the lateral element is not touched.
         """
-        length = min(self.fruit.edge_length(edge_mid), self.blade_length)
-        pts = np.asarray(edge_mid, dtype=np.float64) + self._spread_col * length * np.asarray(e)
-        return self.fruit._locate(pts)[1]
+        return edge_sample_depths(self.fruit, self._spread_col, self.blade_length, edge_mid, e)
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""

@@ -7,13 +7,15 @@ the tissue law's force (:mod:`edgecut.sim.tissue`).
 
 from __future__ import annotations
 
+import functools
+
 import mujoco
 
 from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
 from edgecut.robot.pr2 import pr2_spec
 
-__all__ = ["EDGE_SITE", "KNIFE_BODY", "ROOT_BODY", "TOOL_SITE", "build_world_spec"]
+__all__ = ["EDGE_SITE", "KNIFE_BODY", "ROOT_BODY", "TOOL_SITE", "build_world_spec", "world_model"]
 
 TOOL_SITE = "r_gripper_tool_frame"
 ROOT_BODY = "torso_lift_link"
@@ -60,3 +62,19 @@ def build_world_spec(knife: Knife = PARING_KNIFE) -> mujoco.MjSpec:
         act = spec.add_actuator(name=f"{name}_motor", target=name)
         act.trntype = mujoco.mjtTrn.mjTRN_JOINT
     return spec
+
+
+@functools.lru_cache(maxsize=8)
+def world_model(knife: Knife, timestep: float) -> mujoco.MjModel:
+    """The compiled physics model for a knife and a timestep, compiled once per process.
+
+    Every world with the same knife and timestep shares it: a model is read-only while a
+    world steps (each world has its own ``MjData``), and nothing of the fruit or the
+    tissue is in it, so a campaign over many tissue parameter sets compiles it once.
+    Divergence raises instead of MuJoCo's silent reset (``mjDSBL_AUTORESET``).
+    """
+    spec = build_world_spec(knife)
+    spec.option.timestep = timestep
+    model = spec.compile()
+    model.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_AUTORESET)
+    return model
