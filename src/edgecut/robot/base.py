@@ -72,8 +72,9 @@ class Pose:
     def _trusted(cls, position: np.ndarray, quaternion: np.ndarray) -> Pose:
         """Wrap arrays already known to be valid, owned and unit (the 1 kHz path)."""
         pose = object.__new__(cls)
-        object.__setattr__(pose, "position", _readonly(position))
-        object.__setattr__(pose, "quaternion", _readonly(quaternion))
+        position.flags.writeable = False
+        quaternion.flags.writeable = False
+        pose.__dict__.update(position=position, quaternion=quaternion)  # frozen: no setattr
         return pose
 
     @classmethod
@@ -210,12 +211,12 @@ class RobotState:
         The 100 Hz path of a backend that has checked them, as the simulator has.
         """
         state = object.__new__(cls)
-        object.__setattr__(state, "t", float(t))
-        object.__setattr__(state, "q", _readonly(q))
-        object.__setattr__(state, "dq", _readonly(dq))
-        object.__setattr__(state, "effort", _readonly(effort))
-        object.__setattr__(state, "tool_pose", tool_pose)
-        object.__setattr__(state, "stamp", int(stamp))
+        q.flags.writeable = False
+        dq.flags.writeable = False
+        effort.flags.writeable = False
+        state.__dict__.update(
+            t=float(t), q=q, dq=dq, effort=effort, tool_pose=tool_pose, stamp=int(stamp)
+        )
         return state
 
     @property

@@ -79,8 +79,8 @@ class CuttingEnv:
         self.physics = physics
         self.knife = knife
         phys = self.scenario.physics
-        # Shared by every world of this knife and timestep (read-only while stepping); a
-        # diverging state raises SimulationDiverged instead of MuJoCo's silent reset.
+        # Copied from the process's one compile for this knife and timestep; a diverging
+        # state raises SimulationDiverged instead of MuJoCo's silent reset.
         self.model = world_model(knife, float(phys.timestep))
         self.data = mujoco.MjData(self.model)
         self.arm = ArmModel(

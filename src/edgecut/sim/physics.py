@@ -273,7 +273,8 @@ class CompiledPeriod:
             stuck = kind == 1.0
             env._check_outcome(value if stuck else 0.0, 0.0 if stuck else value, t_fail)
         medium, peel_fraction, pulp_margin = self.sample_fields(tissue.sample)
-        return GroundTruth(
+        truth = object.__new__(GroundTruth)  # a frozen dataclass, built without its checks
+        truth.__dict__.update(
             medium=MEDIUM_NAMES[medium],
             peel_depth=max_depth,
             pulp_margin=pulp_margin,
@@ -283,6 +284,7 @@ class CompiledPeriod:
             edge_position=self.point.copy(),
             edge_depth=deep,
         )
+        return truth
 
     @staticmethod
     def sample_fields(sample: np.ndarray) -> tuple[int, float, float]:

@@ -7,6 +7,7 @@ the tissue law's force (:mod:`edgecut.sim.tissue`).
 
 from __future__ import annotations
 
+import copy
 import functools
 
 import mujoco
@@ -64,15 +65,19 @@ def build_world_spec(knife: Knife = PARING_KNIFE) -> mujoco.MjSpec:
     return spec
 
 
-@functools.lru_cache(maxsize=8)
 def world_model(knife: Knife, timestep: float) -> mujoco.MjModel:
-    """The compiled physics model for a knife and a timestep, compiled once per process.
+    """The physics model for a knife and a timestep: a copy of one compiled per process.
 
-    Every world with the same knife and timestep shares it: a model is read-only while a
-    world steps (each world has its own ``MjData``), and nothing of the fruit or the
-    tissue is in it, so a campaign over many tissue parameter sets compiles it once.
-    Divergence raises instead of MuJoCo's silent reset (``mjDSBL_AUTORESET``).
+    Nothing of the fruit or the tissue is in the model, so a campaign over many tissue
+    parameter sets compiles it once; each world gets its own copy (``mj_copyModel``, a
+    fraction of a compile), so a world that changes its model's options changes no
+    other's. Divergence raises instead of MuJoCo's silent reset (``mjDSBL_AUTORESET``).
     """
+    return copy.copy(_compiled_model(knife, timestep))
+
+
+@functools.lru_cache(maxsize=8)
+def _compiled_model(knife: Knife, timestep: float) -> mujoco.MjModel:
     spec = build_world_spec(knife)
     spec.option.timestep = timestep
     model = spec.compile()
