@@ -28,13 +28,13 @@ from __future__ import annotations
 import argparse
 import cProfile
 import io
-import json
 import pstats
 import time
 from pathlib import Path
 
 import mujoco
 import numpy as np
+from _results import save_and_compare
 
 from edgecut.dmp import CartesianDMP
 from edgecut.sim import CuttingEnv
@@ -170,14 +170,7 @@ def main() -> None:
         "ratio": ratio,
         "trial_s": trial_med,
     }
-    if args.save:
-        args.save.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-        print(f"saved to {args.save}")
-    if args.compare:
-        old = json.loads(args.compare.read_text(encoding="utf-8"))
-        for key, value in results.items():
-            if key in old and old[key]:
-                print(f"  {key:<20} {value:10.3f} vs {old[key]:10.3f}  ({value / old[key]:.2f}x)")
+    save_and_compare(results, args.save, args.compare)
     if args.profile:
         print(f"\ncProfile of {len(targets)} CuttingEnv.step calls, by own time:")
         print(profile_env(env, targets, args.seed, args.top))

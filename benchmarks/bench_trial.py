@@ -39,7 +39,6 @@ Usage::
 from __future__ import annotations
 
 import argparse
-import json
 import time
 from collections import Counter
 from dataclasses import dataclass, field
@@ -47,6 +46,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+from _results import save_and_compare
 
 from edgecut.dmp import CartesianDMP
 from edgecut.sim import CuttingEnv
@@ -210,14 +210,7 @@ def main() -> None:
             print(f"outcomes differ on {n} seeds, (compiled, python) by seed: {differ}")
         else:
             print(f"outcomes the same on all {len(seeds)} seeds")
-    if args.save:
-        args.save.write_text(json.dumps(results, indent=2) + "\n", encoding="utf-8")
-        print(f"saved to {args.save}")
-    if args.compare:
-        old = json.loads(args.compare.read_text(encoding="utf-8"))
-        for key, value in results.items():
-            if key in old and old[key]:
-                print(f"  {key:<14} {value:10.3f} vs {old[key]:10.3f}  ({value / old[key]:.2f}x)")
+    save_and_compare(results, args.save, args.compare)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """The arm model's per-tick kinematics compiled with Numba: FK and one DLS IK step.
 
-:func:`ik_step` is :meth:`edgecut.robot.ArmModel.ik_step`'s ``_step`` (kinematics, pose
+:func:`ik_steps` is :meth:`edgecut.robot.ArmModel.ik_step`'s ``_step`` (kinematics, pose
 error, Jacobian, the damped-least-squares solve with the null-space posture term, the
 joint-limit passes, the velocity scaling and the clamp) in one call, on the arm's private
 ``MjData`` and its preallocated arrays; :func:`forward` is its FK. Both call MuJoCo's own
@@ -18,7 +18,7 @@ from numba import njit
 
 from edgecut.robot.mjlib import ADDRESS, ccall
 
-__all__ = ["ARM_FUNCTIONS", "forward", "ik_step", "ik_steps"]
+__all__ = ["ARM_FUNCTIONS", "forward", "ik_steps"]
 
 ARM_FUNCTIONS = np.array(
     [
@@ -206,133 +206,96 @@ def ik_steps(
     work: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """``iterations`` (>= 1) :func:`ik_step` calls in a row, each from the last's result."""
-    start = q.copy()
-    for _ in range(iterations):
-        ik_step(
-            fn, model, data, site_id, start, tpos, tquat, inv_limit, inv_scale, lam2, kpost,
-            qpos, qadr, dadr, site_xpos, site_xmat, root, root_quat_inv, lower, upper,
-            posture, jacp, jacr, jac, err, pose, work, out,
-        )  # fmt: skip
-        start[:] = out
+    """``iterations`` (>= 1) DLS IK steps from ``q`` toward (``tpos``, ``tquat``) into ``out``.
 
-
-@njit(cache=True, nogil=True)
-def ik_step(
-    fn: np.ndarray,
-    model: int,
-    data: int,
-    site_id: int,
-    q: np.ndarray,
-    tpos: np.ndarray,
-    tquat: np.ndarray,
-    inv_limit: np.ndarray,
-    inv_scale: float,
-    lam2: float,
-    kpost: float,
-    qpos: np.ndarray,
-    qadr: np.ndarray,
-    dadr: np.ndarray,
-    site_xpos: np.ndarray,
-    site_xmat: np.ndarray,
-    root: np.ndarray,
-    root_quat_inv: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    posture: np.ndarray,
-    jacp: np.ndarray,
-    jacr: np.ndarray,
-    jac: np.ndarray,
-    err: np.ndarray,
-    pose: np.ndarray,
-    work: np.ndarray,
-    out: np.ndarray,
-) -> None:
-    """One DLS IK step from ``q`` toward (``tpos``, ``tquat``) into ``out``.
+    Each step starts from the last one's result, as the control loop warm-starts them.
 
     ``inv_limit`` empty: no velocity limit. ``pose`` (3 + 4 + 4 + 4) receives the tool
     position and quaternion and holds the quaternion scratch; ``err`` the pose error (6),
     ``jac`` the root-frame Jacobian (6, n), as the Python path leaves them.
     """
-    n = q.shape[0]
-    m, d = np.uint64(model), np.uint64(data)
-    pos, quat = pose[0:3], pose[3:7]
-    quat_world, quat_inv, quat_err = pose[7:11], pose[11:15], pose[15:19]
-    forward(
-        fn,
-        model,
-        data,
-        q,
-        qpos,
-        qadr,
-        site_xpos,
-        site_xmat,
-        root,
-        root_quat_inv,
-        pos,
-        quat,
-        quat_world,
-    )
-    for i in range(3):
-        err[i] = tpos[i] - pos[i]
-    ccall(fn[_NEGQUAT], (_ptr(quat_inv), _ptr(quat)))
-    ccall(fn[_MULQUAT], (_ptr(quat_err), _ptr(tquat), _ptr(quat_inv)))
-    ccall(fn[_QUAT2VEL], (_ptr(err[3:]), _ptr(quat_err), 1.0))
-    ccall(fn[_COMPOS], (m, d))
-    ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
-    identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
-    for j in range(n):
-        c = dadr[j]
+    start = q.copy()
+    for _ in range(iterations):
+        n = start.shape[0]
+        m, d = np.uint64(model), np.uint64(data)
+        pos, quat = pose[0:3], pose[3:7]
+        quat_world, quat_inv, quat_err = pose[7:11], pose[11:15], pose[15:19]
+        forward(
+            fn,
+            model,
+            data,
+            start,
+            qpos,
+            qadr,
+            site_xpos,
+            site_xmat,
+            root,
+            root_quat_inv,
+            pos,
+            quat,
+            quat_world,
+        )
         for i in range(3):
-            if identity:
-                jac[i, j] = jacp[i, c]
-                jac[3 + i, j] = jacr[i, c]
-            else:
-                jac[i, j] = (
-                    root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
-                )
-                jac[3 + i, j] = (
-                    root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
-                )
-    dq = work[7 * n + 96 : 8 * n + 96]
-    qn = work[8 * n + 96 : 9 * n + 96]
-    free = work[9 * n + 96 : 10 * n + 96]
-    fixed = work[10 * n + 96 : 11 * n + 96]
-    _solve(fn, q, lam2, kpost, jac, err, free, fixed, False, work, posture, dq)
-    if _violates(q, dq, qn, lower, upper):
-        # Stop the offending joints at their limit and re-solve for the others; each pass
-        # removes at least one joint, so this ends.
-        free[:] = 1.0
-        fixed[:] = 0.0
-        for _ in range(n):
-            any_out = False
-            for j in range(n):
-                if free[j] > 0.0 and (qn[j] > upper[j] or qn[j] < lower[j]):
-                    any_out = True
-            if not any_out:
-                break
-            for j in range(n):
-                if free[j] > 0.0:
-                    if qn[j] > upper[j]:
-                        fixed[j] = upper[j] - q[j]
-                        free[j] = 0.0
-                    elif qn[j] < lower[j]:
-                        fixed[j] = lower[j] - q[j]
-                        free[j] = 0.0
-            _solve(fn, q, lam2, kpost, jac, err, free, fixed, True, work, posture, dq)
-            if not _violates(q, dq, qn, lower, upper):
-                break
-    if inv_limit.shape[0] > 0:
-        ratio = 0.0
+            err[i] = tpos[i] - pos[i]
+        ccall(fn[_NEGQUAT], (_ptr(quat_inv), _ptr(quat)))
+        ccall(fn[_MULQUAT], (_ptr(quat_err), _ptr(tquat), _ptr(quat_inv)))
+        ccall(fn[_QUAT2VEL], (_ptr(err[3:]), _ptr(quat_err), 1.0))
+        ccall(fn[_COMPOS], (m, d))
+        ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
+        identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
         for j in range(n):
-            r = abs(dq[j]) * inv_limit[j]
-            if j == 0 or r > ratio:
-                ratio = r
-        ratio *= inv_scale
-        if ratio > 1.0:
+            c = dadr[j]
+            for i in range(3):
+                if identity:
+                    jac[i, j] = jacp[i, c]
+                    jac[3 + i, j] = jacr[i, c]
+                else:
+                    jac[i, j] = (
+                        root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
+                    )
+                    jac[3 + i, j] = (
+                        root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
+                    )
+        dq = work[7 * n + 96 : 8 * n + 96]
+        qn = work[8 * n + 96 : 9 * n + 96]
+        free = work[9 * n + 96 : 10 * n + 96]
+        fixed = work[10 * n + 96 : 11 * n + 96]
+        _solve(fn, start, lam2, kpost, jac, err, free, fixed, False, work, posture, dq)
+        if _violates(start, dq, qn, lower, upper):
+            # Stop the offending joints at their limit and re-solve for the others; each pass
+            # removes at least one joint, so this ends.
+            free[:] = 1.0
+            fixed[:] = 0.0
+            for _ in range(n):
+                any_out = False
+                for j in range(n):
+                    if free[j] > 0.0 and (qn[j] > upper[j] or qn[j] < lower[j]):
+                        any_out = True
+                if not any_out:
+                    break
+                for j in range(n):
+                    if free[j] > 0.0:
+                        if qn[j] > upper[j]:
+                            fixed[j] = upper[j] - start[j]
+                            free[j] = 0.0
+                        elif qn[j] < lower[j]:
+                            fixed[j] = lower[j] - start[j]
+                            free[j] = 0.0
+                _solve(fn, start, lam2, kpost, jac, err, free, fixed, True, work, posture, dq)
+                if not _violates(start, dq, qn, lower, upper):
+                    break
+        if inv_limit.shape[0] > 0:
+            ratio = 0.0
             for j in range(n):
-                dq[j] /= ratio
-    for j in range(n):
-        v = q[j] + dq[j]
-        v = min(v, upper[j])
-        out[j] = max(v, lower[j])
+                r = abs(dq[j]) * inv_limit[j]
+                if j == 0 or r > ratio:
+                    ratio = r
+            ratio *= inv_scale
+            if ratio > 1.0:
+                for j in range(n):
+                    dq[j] /= ratio
+        for j in range(n):
+            v = start[j] + dq[j]
+            v = min(v, upper[j])
+            out[j] = max(v, lower[j])
+        start[:] = out

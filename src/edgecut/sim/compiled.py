@@ -13,8 +13,8 @@ import math
 
 import numpy as np
 
-from edgecut.sim.fruit import CLAMP_WIDTH, MIN_EDGE_LENGTH, Fruit, MediumProperties
-from edgecut.sim.tissue import TissueSample, edge_sample_depths
+from edgecut.sim.fruit import CLAMP_WIDTH, MIN_EDGE_LENGTH, Fruit
+from edgecut.sim.tissue import TissueSample, edge_sample_depths, medium_table
 from edgecut.sim.tissue_kernels import FRUIT_FIELDS, SAMPLE_FIELDS, TISSUE_FIELDS, tissue_step
 
 __all__ = ["CompiledTissue", "pack_fruit"]
@@ -92,23 +92,7 @@ class CompiledTissue:
             dtype=np.float64,
         )
         assert self.params.shape == (len(TISSUE_FIELDS),)
-        props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
-        self.table = np.array(
-            [
-                [0.0] * 6
-                if p is None
-                else [
-                    p.toughness,
-                    p.friction * p.clamping,
-                    p.viscosity,
-                    p.stiffness,
-                    p.yield_force,
-                    p.friction,
-                ]
-                for p in props
-            ],
-            dtype=np.float64,
-        )
+        self.table = medium_table(fruit)
         k = self.n_samples
         self.spread = np.linspace(-0.5, 0.5, k) if k > 1 else np.zeros(1)
         self._spread_col = self.spread[:, None].copy()

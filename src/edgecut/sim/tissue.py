@@ -59,10 +59,34 @@ import numpy as np
 
 from edgecut.sim.fruit import PEEL, PULP, Fruit, MediumProperties
 
-__all__ = ["TissueSample", "TissueModel", "edge_sample_depths"]
+__all__ = ["TissueSample", "TissueModel", "edge_sample_depths", "medium_table"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
+
+
+def medium_table(fruit: Fruit) -> np.ndarray:
+    """Per-medium constants of the law, one row per medium code (the air row is zero).
+
+    Columns: toughness, friction x clamping, viscosity, stiffness, yield force, friction.
+    """
+    props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
+    return np.array(
+        [
+            [0.0] * 6
+            if p is None
+            else [
+                p.toughness,
+                p.friction * p.clamping,
+                p.viscosity,
+                p.stiffness,
+                p.yield_force,
+                p.friction,
+            ]
+            for p in props
+        ],
+        dtype=np.float64,
+    )
 
 
 def edge_sample_depths(
@@ -137,24 +161,7 @@ class TissueModel:
         self.deflection = float(deflection)
         self._G_pulp = float(fruit.pulp.toughness)
         self._spread = np.linspace(-0.5, 0.5, self.n_samples) if self.n_samples > 1 else np.zeros(1)
-        props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
-        # Per-medium constants, one row per medium code (the air row is zero):
-        # toughness, friction x clamping, viscosity, stiffness, yield force, friction.
-        self._table = np.array(
-            [
-                [0.0] * 6
-                if p is None
-                else [
-                    p.toughness,
-                    p.friction * p.clamping,
-                    p.viscosity,
-                    p.stiffness,
-                    p.yield_force,
-                    p.friction,
-                ]
-                for p in props
-            ]
-        )
+        self._table = medium_table(fruit)
         self._rows = self._table.tolist()  # the same constants as Python floats (hot path)
         self._y1_peel = float(fruit.peel.yield_per_depth)
         self._muq1_peel = float(fruit.peel.friction * fruit.peel.clamping_per_depth)
