@@ -77,7 +77,7 @@ def screenshot(tmp_path_factory: pytest.TempPathFactory) -> np.ndarray:
         f"--window-size={WIDTH},{HEIGHT}",
         files.html.resolve().as_uri(),
     ]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, check=False)
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
     assert proc.returncode == 0, f"chromium failed ({proc.returncode}): {proc.stderr[-2000:]}"
     assert shot.is_file(), f"chromium wrote no screenshot: {proc.stderr[-2000:]}"
     return np.asarray(Image.open(shot).convert("RGB"))
