@@ -149,7 +149,7 @@ def main() -> None:
     print(line("full world", env_us / n_sub, "physics step"))
     print(line("raw mj_step (same model)", raw_us / n_sub, "physics step"))
     ratio = float(np.median(env_us) / np.median(raw_us))
-    print(f"ratio full / raw: {ratio:.1f}x (median)")
+    print(f"ratio full / raw: {ratio:.2f}x (median)")
     steps_per_s = 1e6 / float(np.median(env_us / n_sub))
     raw_per_s = 1e6 / float(np.median(raw_us / n_sub))
     print(

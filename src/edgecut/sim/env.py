@@ -26,8 +26,6 @@ never enters it. The world model is :func:`~edgecut.sim.world.build_world_spec`.
 
 from __future__ import annotations
 
-import math
-
 import mujoco
 import numpy as np
 import numpy.typing as npt
@@ -256,11 +254,7 @@ class CuttingEnv:
                 f"q_target must have shape ({n},), one target per arm joint; got shape "
                 f"{target.shape}"
             )
-        if not (math.isfinite(target.sum()) or np.all(np.isfinite(target))):
-            raise InvalidValueError(
-                f"q_target must be finite; got {target.tolist()} (no NaN is ever sent to the arm)"
-            )
-        truth = self._period.run(target)
+        truth = self._period.run(target)  # refuses NaN and Inf before anything moves
         if not self._period.finite:
             raise SimulationDiverged(
                 f"trial seed {self._seed}: the physics diverged at t={self.data.time:.3f} s "
@@ -382,14 +376,12 @@ class CuttingEnv:
             value = np.round(value / sensor.quantum) * sensor.quantum
         return value
 
-    def _pose(self, q: np.ndarray) -> Pose:
-        """The tool pose at joint state ``q``: the last period's, once one has run."""
-        return self._period.tool_pose(q) if self._stamp > 0 else self.arm._fk(q)
-
     def _state(self) -> RobotState:
         # The joint state is finite (step checks it), the effort is the sensor model's of
         # a clipped command: the state needs no second check.
+        if self._stamp > 0:
+            return self._period.state(self.data.time, self._stamp)
         q = self._qpos.copy()
         return RobotState._trusted(
-            self.data.time, q, self._qvel.copy(), self._effort.copy(), self._pose(q), self._stamp
+            self.data.time, q, self._qvel.copy(), self._effort.copy(), self.arm._fk(q), 0
         )

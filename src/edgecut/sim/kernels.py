@@ -33,7 +33,7 @@ from edgecut.robot.compiled import forward
 from edgecut.robot.mjlib import ccall
 from edgecut.sim.tissue_kernels import AIR, tissue_step
 
-__all__ = ["PERIOD_FIELDS", "control_period", "pid_step"]
+__all__ = ["OUT_FIELDS", "PERIOD_FIELDS", "control_period", "pid_step"]
 
 PERIOD_FIELDS = (
     "max_depth",
@@ -46,11 +46,18 @@ PERIOD_FIELDS = (
     "finite",
     "clipped",
     "edge_depth",
+    "bad_request",
 )
 """What :func:`control_period` keeps in its ``period`` array: the extrema of the period,
 the pulp-margin sums of the trial, the first failure (0 none, 1 stuck, 2 torn), whether
 the joint state is finite after the period (1) or diverged (0), whether the target was
-clipped to the joint limits (1), and the signed depth of the edge sample nearest the peel."""
+clipped to the joint limits (1), the signed depth of the edge sample nearest the peel, and
+whether the requested target held a NaN or Inf (1: the period did not run at all)."""
+
+
+OUT_FIELDS = ("q", "dq", "effort", "tool_position", "tool_quaternion", "force", "edge")
+"""What :func:`control_period` writes into ``out``, in order: 7 + 7 + 7 + 3 + 4 + 3 + 3."""
+OUT_SIZE = 34
 
 
 @njit(cache=True, nogil=True)
@@ -90,6 +97,7 @@ def control_period(
     t0: float,
     request: np.ndarray,
     noise: np.ndarray,
+    out: np.ndarray,
     step1: int,
     step2: int,
     object_velocity: int,
@@ -147,8 +155,10 @@ def control_period(
 ) -> None:
     """One control period: ``n_sub`` physics steps of :meth:`CuttingEnv.step`, in place.
 
-    ``t0``, ``request`` and ``noise`` change every period; the rest is fixed for a trial
-    (:class:`edgecut.sim.physics.CompiledPeriod` builds it once per reset).
+    ``t0``, ``request``, ``noise`` and ``out`` change every period; the rest is fixed for a
+    trial (:class:`edgecut.sim.physics.CompiledPeriod` builds it once per reset). ``out``
+    (:data:`OUT_FIELDS`, a new array each period) receives what the period reports: the
+    joint state, the effort, the tool pose and the last tissue force and edge position.
 
     ``step1``, ``step2``, ``object_velocity``: the addresses of MuJoCo's ``mj_step1``,
     ``mj_step2`` and ``mj_objectVelocity`` (:mod:`edgecut.robot.mjlib`); ``model``,
@@ -175,6 +185,11 @@ def control_period(
     period[0] = 0.0
     period[1] = 0.0
     nj = target.shape[0]
+    for j in range(nj):
+        if not math.isfinite(request[j]):
+            period[10] = 1.0  # nothing is sent: the caller raises
+            return
+    period[10] = 0.0
     clipped = 0.0
     for j in range(nj):
         v = min(max(request[j], lower[j]), upper[j])
@@ -273,3 +288,12 @@ def control_period(
         if quantum > 0.0:
             value = np.rint(value / quantum) * quantum
         effort[j] = value
+        out[j] = qpos[j]
+        out[nj + j] = qvel[j]
+        out[2 * nj + j] = value
+    k0 = 3 * nj
+    for i in range(7):
+        out[k0 + i] = tool_pose[i]
+    for i in range(3):
+        out[k0 + 7 + i] = sample[i]
+        out[k0 + 10 + i] = point[i]

@@ -10,9 +10,10 @@
   numpy around MuJoCo's Python bindings, with :class:`~edgecut.sim.tissue.TissueModel`:
   the reference the compiled one is tested against, and the world of edgecut 0.1.
 
-Both clip the target to the joint limits, sample the effort sensor after the period,
-record the first failure on the environment (:meth:`CuttingEnv._check_outcome`) and
-return the period's ground truth (:class:`~edgecut.sim.outcome.GroundTruth`).
+Both refuse a target holding NaN or Inf before anything moves, clip it to the joint
+limits, sample the effort sensor after the period, record the first failure on the
+environment (:meth:`CuttingEnv._check_outcome`) and return the period's ground truth
+(:class:`~edgecut.sim.outcome.GroundTruth`).
 """
 
 from __future__ import annotations
@@ -23,8 +24,9 @@ from typing import TYPE_CHECKING, Literal
 import mujoco
 import numpy as np
 
+from edgecut.exceptions import InvalidValueError
 from edgecut.robot import mjlib
-from edgecut.robot.base import Pose
+from edgecut.robot.base import Pose, RobotState
 from edgecut.robot.compiled import ARM_FUNCTIONS
 from edgecut.sim import kernels
 from edgecut.sim.compiled import CompiledTissue
@@ -54,9 +56,13 @@ class PythonPeriod:
     def reset(self) -> None:
         """Start a trial (nothing to do: the state lives on the environment)."""
 
-    def tool_pose(self, q: np.ndarray) -> Pose:
-        """The arm model's FK of the joint state ``q``."""
-        return self.env.arm._fk(q)
+    def state(self, t: float, stamp: int) -> RobotState:
+        """The state at the last period's end: copies, and the arm model's FK."""
+        env = self.env
+        q = env._qpos.copy()
+        return RobotState._trusted(
+            t, q, env._qvel.copy(), env._effort.copy(), env.arm._fk(q), stamp
+        )
 
     def run(self, request: np.ndarray) -> GroundTruth:
         """Advance one control period toward the joint targets ``request``.
@@ -65,6 +71,10 @@ class PythonPeriod:
         period the effort sensor samples the last command.
         """
         env = self.env
+        if not np.all(np.isfinite(request)):
+            raise InvalidValueError(
+                f"q_target must be finite; got {request.tolist()} (no NaN is ever sent to the arm)"
+            )
         clipped = np.clip(request, env._lower, env._upper)
         if np.any(clipped != request):
             env.clipped_targets += 1
@@ -148,10 +158,16 @@ class PythonPeriod:
 class CompiledPeriod:
     """The compiled control period: :func:`edgecut.sim.kernels.control_period`."""
 
-    def tool_pose(self, q: np.ndarray) -> Pose:
-        """The tool pose at the period's end (the kernel's FK of the joint state ``q``)."""
-        tool = self.tool
-        return Pose._trusted(tool[0:3].copy(), tool[3:7].copy())
+    def state(self, t: float, stamp: int) -> RobotState:
+        """The state at the last period's end: views of the kernel's ``out`` (read-only)."""
+        out = self.out
+        pose = object.__new__(Pose)
+        pose.__dict__.update(position=out[21:24], quaternion=out[24:28])
+        state = object.__new__(RobotState)
+        state.__dict__.update(
+            t=t, q=out[0:7], dq=out[7:14], effort=out[14:21], tool_pose=pose, stamp=stamp
+        )
+        return state
 
     tissue_type = CompiledTissue
 
@@ -258,13 +274,31 @@ class CompiledPeriod:
             self._gather()  # the trial's fruit or tissue was replaced since the reset
         tissue = self.tissue
         period = self.period
-        kernels.control_period(self.data.time, request, env._noise_row(), *self.fixed)
+        out = np.empty(kernels.OUT_SIZE)
+        kernels.control_period(self.data.time, request, env._noise_row(), out, *self.fixed)
+        out.flags.writeable = False  # the state and the ground truth are views of it
+        self.out = out
+        (
+            max_depth,
+            max_force,
+            margin_sum,
+            margin_n,
+            kind,
+            t_fail,
+            value,
+            finite,
+            clipped,
+            deep,
+            bad,
+        ) = period.tolist()
+        if bad != 0.0:
+            env._noise_i -= 1  # the sample was not taken
+            raise InvalidValueError(
+                f"q_target must be finite; got {request.tolist()} (no NaN is ever sent to the arm)"
+            )
         tissue._stepped = True
-        (max_depth, max_force, margin_sum, margin_n, kind, t_fail, value, finite, clipped, deep) = (
-            period.tolist()
-        )
         self.finite = finite != 0.0
-        env._effort = self.effort.copy()
+        env._effort = out[14:21]
         if clipped != 0.0:
             env.clipped_targets += 1
         env._margin_sum = margin_sum
@@ -279,9 +313,9 @@ class CompiledPeriod:
             peel_depth=max_depth,
             pulp_margin=pulp_margin,
             peel_fraction=peel_fraction,
-            force=tissue.sample[:3].copy(),
+            force=out[28:31],
             max_force=max_force,
-            edge_position=self.point.copy(),
+            edge_position=out[31:34],
             edge_depth=deep,
         )
         return truth
