@@ -24,6 +24,7 @@ import hashlib
 import json
 import os
 import threading
+import time
 import uuid
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
@@ -231,6 +232,8 @@ class _Worker:
 
 
 _LOCAL = threading.local()
+_SYNC_INTERVAL = 1.0
+"""Seconds between updates of a store's derived metadata during a campaign."""
 
 
 def _worker_for(spec: TrialSpec) -> _Worker:
@@ -417,13 +420,20 @@ def run_campaign(
         ts.remove_temporary_files()
     results: dict[int, TrialRecord] = {}
     failures: dict[int, str] = {}
+    last_sync = time.monotonic()
     with _progress(progress, n_trials, len(done)) as bar:
         for res in _execute(spec, todo, workers, scheduler):
             if res.record is None:
                 failures[res.index] = str(res.error)
             else:
                 if ts is not None:
-                    ts.write(res.index, res.record)
+                    # Each trial's file is written crash-safely at once; the derived
+                    # metadata (rewritten whole, so per trial it would cost O(n²)) about
+                    # once a second and at the end.
+                    ts.write(res.index, res.record, sync=False)
+                    if time.monotonic() - last_sync >= _SYNC_INTERVAL:
+                        ts.sync()
+                        last_sync = time.monotonic()
                 if collect or ts is None:
                     results[res.index] = res.record
             bar.advance(res.record)

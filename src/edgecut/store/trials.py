@@ -299,13 +299,19 @@ class TrialStore:
         return self._data_path(_check_index(index))
 
     # ------------------------------------------------------------------ writing
-    def write(self, index: int, record: TrialRecord, *, overwrite: bool = False) -> Path:
+    def write(
+        self, index: int, record: TrialRecord, *, overwrite: bool = False, sync: bool = True
+    ) -> Path:
         """Store a trial as episode ``index``, crash-safely, then update the metadata.
 
         Args:
             index: The trial's index in its campaign (the episode index).
             record: The trial.
             overwrite: Replace a trial already stored under ``index``.
+            sync: Update the derived metadata (:meth:`sync`) now. A writer of many trials
+                may pass ``False`` and call :meth:`sync` now and then and at its end: the
+                trial's own file is on disk either way, and opening a store reads the
+                trials from their files, so nothing recorded is lost.
 
         Returns:
             The trial's data file.
@@ -342,7 +348,8 @@ class TrialStore:
         )
         if path in self.corrupt:
             self.corrupt.remove(path)
-        self.sync()
+        if sync:
+            self.sync()
         return path
 
     def sync(self) -> None:
