@@ -232,8 +232,7 @@ class _Worker:
 
 
 _LOCAL = threading.local()
-_SYNC_INTERVAL = 1.0
-"""Seconds between updates of a store's derived metadata during a campaign."""
+_SYNC_INTERVAL = 1.0  # s between updates of a store's derived metadata (O(n) each)
 
 
 def _worker_for(spec: TrialSpec) -> _Worker:
@@ -426,10 +425,7 @@ def run_campaign(
             if res.record is None:
                 failures[res.index] = str(res.error)
             else:
-                if ts is not None:
-                    # Each trial's file is written crash-safely at once; the derived
-                    # metadata (rewritten whole, so per trial it would cost O(n²)) about
-                    # once a second and at the end.
+                if ts is not None:  # the trial's file now, the derived metadata now and then
                     ts.write(res.index, res.record, sync=False)
                     if time.monotonic() - last_sync >= _SYNC_INTERVAL:
                         ts.sync()
