@@ -10,11 +10,12 @@ control period without returning to Python.
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
 from edgecut.sim.fruit import CLAMP_WIDTH, MIN_EDGE_LENGTH, Fruit
-from edgecut.sim.tissue import TissueSample, edge_sample_depths, medium_table
+from edgecut.sim.tissue import TissueModel, TissueSample
 from edgecut.sim.tissue_kernels import FRUIT_FIELDS, SAMPLE_FIELDS, TISSUE_FIELDS, tissue_step
 
 __all__ = ["CompiledTissue", "pack_fruit"]
@@ -23,7 +24,7 @@ __all__ = ["CompiledTissue", "pack_fruit"]
 def pack_fruit(fruit: Fruit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The fruit's geometry as the kernels read it: ``(fields, waves, phases, amps)``.
 
-    ``fields`` follows :data:`~edgecut.sim.kernels.FRUIT_FIELDS`; ``waves`` is the (3, K)
+    ``fields`` follows :data:`~edgecut.sim.tissue_kernels.FRUIT_FIELDS`; ``waves`` is the (3, K)
     wave matrix of :meth:`Fruit.locate` (directions times 2π times frequencies).
     """
     fields = np.array(
@@ -47,56 +48,35 @@ def pack_fruit(fruit: Fruit) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.nda
     return fields, waves, phases, amps
 
 
-class CompiledTissue:
+class CompiledTissue(TissueModel):
     """The tissue force law of :mod:`edgecut.sim.tissue`, compiled; same arguments.
 
-    Args:
-        fruit: The fruit of this trial.
-        reference_speed: ``v_0`` (m/s).
-        n_samples: ``K``, edge samples.
-        blade_length: Length of the blade's edge (m); caps ``L``.
-        side_probe: ``h`` (m).
-        gradient: ``A``, the pulp's extra toughness at the boundary.
-        gradient_length: ``λ`` (m).
-        deflection: The wedge-opening load's factor.
+    A :class:`~edgecut.sim.tissue.TissueModel` (its settings, medium table, edge samples
+    and :meth:`edge_depths` are the reference's own) whose :meth:`step` runs the compiled
+    kernel on the packed arrays below.
     """
 
-    def __init__(
-        self,
-        fruit: Fruit,
-        *,
-        reference_speed: float = 0.005,
-        n_samples: int = 5,
-        blade_length: float = 0.08,
-        side_probe: float = 0.001,
-        gradient: float = 0.0,
-        gradient_length: float = 0.002,
-        deflection: float = 0.0,
-    ) -> None:
-        self.fruit = fruit
-        self.n_samples = int(n_samples)
+    def __init__(self, fruit: Fruit, **settings: Any) -> None:
+        super().__init__(fruit, **settings)
         self.fields, self.waves, self.phases, self.amps = pack_fruit(fruit)
-        peel = fruit.peel
         self.params = np.array(
             [
-                reference_speed,
-                blade_length,
-                side_probe,
-                gradient,
-                gradient_length,
-                deflection,
-                fruit.pulp.toughness,
-                peel.yield_per_depth,
-                peel.friction * peel.clamping_per_depth,
+                self.v0,
+                self.blade_length,
+                self.side_probe,
+                self.gradient,
+                self.gradient_length,
+                self.deflection,
+                self._G_pulp,
+                self._y1_peel,
+                self._muq1_peel,
             ],
             dtype=np.float64,
         )
         assert self.params.shape == (len(TISSUE_FIELDS),)
-        self.table = medium_table(fruit)
+        self.table = self._table
+        self.spread = self._spread
         k = self.n_samples
-        self.spread = np.linspace(-0.5, 0.5, k) if k > 1 else np.zeros(1)
-        self._spread_col = self.spread[:, None].copy()
-        self.blade_length = float(blade_length)
         self.state = np.zeros(2)
         """The lateral element: its force (N) and offset (m)."""
         self.sample = np.zeros(len(SAMPLE_FIELDS))
@@ -109,10 +89,6 @@ class CompiledTissue:
     def edge_depth(self) -> float:
         """Signed distance (m) to the boundary of the edge sample nearest the peel."""
         return max(self.depth.tolist()) if self._stepped else math.nan
-
-    def edge_depths(self, edge_mid: np.ndarray, e: np.ndarray) -> np.ndarray:
-        """:meth:`edgecut.sim.tissue.TissueModel.edge_depths`: the same geometry, in numpy."""
-        return edge_sample_depths(self.fruit, self._spread_col, self.blade_length, edge_mid, e)
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""

@@ -110,7 +110,6 @@ def control_period(
     target: np.ndarray,
     offset: np.ndarray,
     quantum: float,
-    effort: np.ndarray,
     qpos: np.ndarray,
     qvel: np.ndarray,
     ctrl: np.ndarray,
@@ -151,7 +150,7 @@ def control_period(
     arm_site_xmat: np.ndarray,
     arm_root: np.ndarray,
     arm_root_quat_inv: np.ndarray,
-    tool_pose: np.ndarray,
+    quat_scratch: np.ndarray,
 ) -> None:
     """One control period: ``n_sub`` physics steps of :meth:`CuttingEnv.step`, in place.
 
@@ -164,15 +163,15 @@ def control_period(
     ``mj_step2`` and ``mj_objectVelocity`` (:mod:`edgecut.robot.mjlib`); ``model``,
     ``data``: the world's ``mjModel*`` and ``mjData*``. ``request`` is the joint target
     asked for; ``target`` receives it clipped to [``lower``, ``upper``], what the PID
-    tracks. After the period, ``effort`` receives the effort sensor's reading of the last
+    tracks. After the period, ``out``'s effort is the effort sensor's reading of the last
     command: ``command + offset + noise``, rounded to multiples of ``quantum`` if > 0.
 
     ``period`` (:data:`PERIOD_FIELDS`) keeps the pulp-margin sums across periods and the
     first failure once found (its ``outcome`` non-zero stops further checks); its extrema
     are reset here. ``point`` receives the edge's position at the last step's start.
-    ``tool_pose`` (11) receives the tool's position and quaternion (root frame) at the
-    period's end, by the arm model's FK (:func:`edgecut.robot.compiled.forward` on the
-    ``arm_*`` arrays of its private data).
+    ``out``'s tool pose (root frame) at the period's end is the arm model's FK
+    (:func:`edgecut.robot.compiled.forward` on the ``arm_*`` arrays of its private data;
+    ``quat_scratch`` (4) its scratch).
     """
     vel6 = scratch[:6]
     axes = scratch[6:15]
@@ -279,21 +278,18 @@ def control_period(
         arm_site_xmat,
         arm_root,
         arm_root_quat_inv,
-        tool_pose[0:3],
-        tool_pose[3:7],
-        tool_pose[7:11],
+        out[3 * nj : 3 * nj + 3],
+        out[3 * nj + 3 : 3 * nj + 7],
+        quat_scratch,
     )
     for j in range(nj):
         value = command[j] + offset[j] + noise[j]
         if quantum > 0.0:
             value = np.rint(value / quantum) * quantum
-        effort[j] = value
         out[j] = qpos[j]
         out[nj + j] = qvel[j]
         out[2 * nj + j] = value
     k0 = 3 * nj
-    for i in range(7):
-        out[k0 + i] = tool_pose[i]
     for i in range(3):
         out[k0 + 7 + i] = sample[i]
         out[k0 + 10 + i] = point[i]

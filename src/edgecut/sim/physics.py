@@ -194,7 +194,6 @@ class CompiledPeriod:
         self.frames = (int(mujoco.mjtObj.mjOBJ_SITE), env._edge_site, env._knife_body)
         self.lower, self.upper = env._lower, env._upper
         self.target = np.zeros(len(env._lower))
-        self.effort = np.zeros(len(env._lower))
         self.quantum = float(env.scenario.sensor.quantum)
         self.finite = True
         arm = env.arm
@@ -208,7 +207,7 @@ class CompiledPeriod:
             arm._root4,
             arm._root_quat_inv,
         )
-        self.tool = np.zeros(11)
+        self.quat_scratch = np.zeros(4)
 
     def reset(self) -> None:
         """Start a trial: no outcome, no pulp margin summed; the kernel's fixed arguments.
@@ -237,7 +236,6 @@ class CompiledPeriod:
             self.target,
             env._offset,
             self.quantum,
-            self.effort,
             *self.views,
             env._integral,
             env._command,
@@ -264,7 +262,7 @@ class CompiledPeriod:
             fruit.tear_margin,
             self.period,
             *self.arm,
-            self.tool,
+            self.quat_scratch,
         )
 
     def run(self, request: np.ndarray) -> GroundTruth:

@@ -59,47 +59,10 @@ import numpy as np
 
 from edgecut.sim.fruit import PEEL, PULP, Fruit, MediumProperties
 
-__all__ = ["TissueSample", "TissueModel", "edge_sample_depths", "medium_table"]
+__all__ = ["TissueSample", "TissueModel"]
 
 _ZERO3 = np.zeros(3)
 _ZERO3.flags.writeable = False
-
-
-def medium_table(fruit: Fruit) -> np.ndarray:
-    """Per-medium constants of the law, one row per medium code (the air row is zero).
-
-    Columns: toughness, friction x clamping, viscosity, stiffness, yield force, friction.
-    """
-    props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
-    return np.array(
-        [
-            [0.0] * 6
-            if p is None
-            else [
-                p.toughness,
-                p.friction * p.clamping,
-                p.viscosity,
-                p.stiffness,
-                p.yield_force,
-                p.friction,
-            ]
-            for p in props
-        ],
-        dtype=np.float64,
-    )
-
-
-def edge_sample_depths(
-    fruit: Fruit, spread_col: np.ndarray, blade_length: float, edge_mid: np.ndarray, e: np.ndarray
-) -> np.ndarray:
-    """Signed depth (m) of the edge samples at ``spread_col`` (K, 1) fractions of the edge.
-
-    The edge's middle is at ``edge_mid``, along the unit vector ``e``, its length the
-    wedge's chord capped at ``blade_length``: positive in the peel, negative in the pulp.
-    """
-    length = min(fruit.edge_length(edge_mid), blade_length)
-    pts = np.asarray(edge_mid, dtype=np.float64) + spread_col * length * np.asarray(e)
-    return fruit._locate(pts)[1]
 
 
 class TissueSample(NamedTuple):
@@ -161,7 +124,24 @@ class TissueModel:
         self.deflection = float(deflection)
         self._G_pulp = float(fruit.pulp.toughness)
         self._spread = np.linspace(-0.5, 0.5, self.n_samples) if self.n_samples > 1 else np.zeros(1)
-        self._table = medium_table(fruit)
+        props: list[MediumProperties | None] = [None, fruit.pulp, fruit.peel]
+        # Per-medium constants, one row per medium code (the air row is zero):
+        # toughness, friction x clamping, viscosity, stiffness, yield force, friction.
+        self._table = np.array(
+            [
+                [0.0] * 6
+                if p is None
+                else [
+                    p.toughness,
+                    p.friction * p.clamping,
+                    p.viscosity,
+                    p.stiffness,
+                    p.yield_force,
+                    p.friction,
+                ]
+                for p in props
+            ]
+        )
         self._rows = self._table.tolist()  # the same constants as Python floats (hot path)
         self._y1_peel = float(fruit.peel.yield_per_depth)
         self._muq1_peel = float(fruit.peel.friction * fruit.peel.clamping_per_depth)
@@ -186,7 +166,9 @@ class TissueModel:
         For an edge whose middle is at ``edge_mid`` along the unit vector ``e``: positive in
         the peel, negative in the pulp. Pure geometry; the lateral element is not touched.
         """
-        return edge_sample_depths(self.fruit, self._spread_col, self.blade_length, edge_mid, e)
+        length = min(self.fruit.edge_length(edge_mid), self.blade_length)
+        pts = np.asarray(edge_mid, dtype=np.float64) + self._spread_col * length * np.asarray(e)
+        return self.fruit._locate(pts)[1]
 
     def reset(self) -> None:
         """Forget the lateral offset (a new cut)."""
