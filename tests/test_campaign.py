@@ -15,6 +15,8 @@ import numpy as np
 import pytest
 
 import edgecut.campaign as campaign_module
+from edgecut import _workers
+from edgecut._workers import start_local_workers
 from edgecut.campaign import CampaignError, TrialSpec, run_campaign, run_campaign_trial, trial_seed
 from edgecut.config import Scenario
 from edgecut.exceptions import InvalidValueError, ModelFileError, SimulationDiverged
@@ -137,7 +139,11 @@ def test_spec_refuses_bad_fields(spec: TrialSpec) -> None:
 def test_trials_do_not_depend_on_the_worker_count(
     spec: TrialSpec, reference: Path, tmp_path: Path
 ) -> None:
+    start_local_workers(1)  # fewer than two: nothing to start
+    assert not _workers._started
+    start_local_workers(2)  # the pool starts in the background; the campaign waits for it
     records = run_campaign(spec, N_TRIALS, store=tmp_path / "two", workers=2, progress=False)
+    assert not _workers._started
     assert tree_bytes(tmp_path / "two") == tree_bytes(reference), "file for file, to the byte"
     ref = TrialStore(reference)
     assert all(same(r, ref.read(i)) for i, r in enumerate(records))

@@ -100,3 +100,30 @@ def test_no_module_is_over_500_lines() -> None:
         if (n := len(p.read_text().splitlines())) > MAX_LINES
     }
     assert long == {}
+
+
+def test_the_flat_api_resolves_every_name_it_lists() -> None:
+    for name in edgecut.__all__:
+        assert getattr(edgecut, name) is not None, name
+    assert set(edgecut.__all__) <= set(dir(edgecut))
+    assert edgecut.reproduce.__module__ == "edgecut.protocol.paper"
+
+
+def test_an_unknown_flat_name_is_an_attribute_error() -> None:
+    import pytest
+
+    with pytest.raises(AttributeError, match="no attribute 'reproduse'"):
+        _ = edgecut.reproduse  # type: ignore[attr-defined]
+
+
+def test_importing_the_package_or_its_cli_loads_no_heavy_dependency() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, edgecut, edgecut.cli; "
+        "print(sorted(m for m in ('sklearn', 'mujoco', 'numba', 'scipy', 'matplotlib') "
+        "if m in sys.modules))"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.strip() == "[]"

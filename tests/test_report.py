@@ -386,6 +386,30 @@ def test_write_report_writes_every_file(report: tuple[ReportFiles, float]) -> No
     assert not files.notes, files.notes
 
 
+def test_the_report_drawn_on_two_processes_is_the_same_files(
+    inputs: Inputs, report: tuple[ReportFiles, float], tmp_path: Path
+) -> None:
+    files, _ = report
+    again = write_report(
+        inputs.results,
+        inputs.records,
+        tmp_path / "two",
+        classifier=inputs.classifier,
+        dataset=inputs.dataset,
+        scenario=inputs.scenario,
+        render=True,
+        workers=2,
+    )
+    assert again.notes == files.notes
+    for name, (png, svg) in files.figures.items():
+        assert again.figures[name][0].read_bytes() == png.read_bytes(), name
+        assert again.figures[name][1].read_bytes() == svg.read_bytes(), name
+    if files.gif is not None:
+        assert again.gif is not None and again.still is not None and files.still is not None
+        assert again.gif.read_bytes() == files.gif.read_bytes()
+        assert again.still.read_bytes() == files.still.read_bytes()
+
+
 def test_report_html_is_self_contained(report: tuple[ReportFiles, float]) -> None:
     files, _ = report
     text = files.html.read_text(encoding="utf-8")

@@ -33,6 +33,8 @@ from typing import Any
 
 import numpy as np
 
+from edgecut._progress import ProgressBar
+from edgecut._workers import wait_for_workers
 from edgecut.config import Scenario
 from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import EdgecutError, InvalidValueError
@@ -298,6 +300,7 @@ def _execute(
     else:
         from joblib import Parallel, delayed
 
+        wait_for_workers()
         parallel = Parallel(
             n_jobs=min(workers, len(todo)),
             backend="loky",
@@ -420,7 +423,7 @@ def run_campaign(
     results: dict[int, TrialRecord] = {}
     failures: dict[int, str] = {}
     last_sync = time.monotonic()
-    with _progress(progress, n_trials, len(done)) as bar:
+    with ProgressBar(progress, n_trials, len(done)) as bar:
         for res in _execute(spec, todo, workers, scheduler):
             if res.record is None:
                 failures[res.index] = str(res.error)
@@ -448,53 +451,3 @@ def run_campaign(
 def _read(store: TrialStore | None, index: int) -> TrialRecord:
     assert store is not None
     return store.read(index)
-
-
-class _Bar:
-    """A rich progress bar with the label counts, or nothing."""
-
-    def __init__(self, enabled: bool, total: int, done: int) -> None:
-        self.enabled = enabled
-        self.counts: dict[str, int] = {}
-        self._progress: Any = None
-        if enabled:
-            from rich.console import Console
-            from rich.progress import (
-                BarColumn,
-                MofNCompleteColumn,
-                Progress,
-                TextColumn,
-                TimeElapsedColumn,
-                TimeRemainingColumn,
-            )
-
-            self._progress = Progress(
-                TextColumn("[bold]{task.description}"),
-                BarColumn(),
-                MofNCompleteColumn(),
-                TimeElapsedColumn(),
-                TimeRemainingColumn(),
-                TextColumn("{task.fields[counts]}"),
-                console=Console(stderr=True),
-            )
-            self._task = self._progress.add_task("trials", total=total, completed=done, counts="")
-
-    def __enter__(self) -> _Bar:
-        if self._progress is not None:
-            self._progress.start()
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self._progress is not None:
-            self._progress.stop()
-
-    def advance(self, record: TrialRecord | None) -> None:
-        key = "failed" if record is None else record.outcome
-        self.counts[key] = self.counts.get(key, 0) + 1
-        if self._progress is not None:
-            counts = " ".join(f"{k} {v}" for k, v in sorted(self.counts.items()))
-            self._progress.update(self._task, advance=1, counts=counts)
-
-
-def _progress(enabled: bool, total: int, done: int) -> _Bar:
-    return _Bar(enabled, total, done)

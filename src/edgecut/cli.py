@@ -128,6 +128,10 @@ def reproduce(
     Example:
         edgecut reproduce --out out --workers 2 --paired 300
     """
+    from edgecut._workers import start_local_workers
+
+    if scheduler is None:  # the workers import while this process does
+        start_local_workers(workers)
     from rich.console import Console
 
     from edgecut.protocol import PAPER_SIZES, QUICK_SIZES
@@ -151,7 +155,7 @@ def reproduce(
     from edgecut.report import print_tables, write_reproduce_report
 
     t0 = time.perf_counter()
-    write_reproduce_report(result, render=render)
+    write_reproduce_report(result, render=render, workers=1 if scheduler else workers)
     console.print(
         f"[bold]edgecut[/bold] report written to {out / 'report.html'} "
         f"({time.perf_counter() - t0:.1f} s)"

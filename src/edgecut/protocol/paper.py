@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from edgecut._version import __version__
+from edgecut._workers import start_local_workers
 from edgecut.campaign import TrialSpec, run_campaign, trial_seed
 from edgecut.config import Scenario
 from edgecut.control import (
@@ -166,6 +167,8 @@ def reproduce(
     if ablation and not paired:
         raise InvalidValueError("ablation needs paired > 0 (the fruits every controller runs on)")
     run = _Stages(Path(out), workers, scheduler, resume, progress, log or (lambda _msg: None))
+    if scheduler is None:
+        start_local_workers(workers)  # their imports overlap the demonstration's fit
     run.out.mkdir(parents=True, exist_ok=True)
 
     # 1. Demonstration and nominal DMP.

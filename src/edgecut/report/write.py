@@ -6,7 +6,9 @@ closed-loop trial.
 
 from __future__ import annotations
 
+import functools
 import html
+import threading
 import time
 import warnings
 from collections.abc import Callable, Mapping, Sequence
@@ -64,15 +66,58 @@ class ReportFiles:
     notes: tuple[str, ...] = ()
 
 
-def _save(fig: Figure, folder: Path, name: str) -> tuple[Path, Path, bytes]:
-    png, svg = folder / f"{name}.png", folder / f"{name}.svg"
-    fig.savefig(png, dpi=110, metadata={"Software": None})
+def _figure_bytes(fig: Figure) -> tuple[bytes, bytes]:
+    """The figure as PNG and SVG bytes (the SVG's ids salted: the same figure, the same file)."""
+    import io
+
+    import matplotlib
+
+    png, svg = io.BytesIO(), io.BytesIO()
+    fig.savefig(png, format="png", dpi=110, metadata={"Software": None})
     # The layout was solved for the PNG: the SVG keeps it rather than solving it again
     # (the constrained layout is most of the cost of saving a figure of many axes).
     fig.set_layout_engine("none")
-    fig.savefig(svg, format="svg", metadata={"Date": None})
+    with matplotlib.rc_context({"svg.hashsalt": "edgecut"}):
+        fig.savefig(svg, format="svg", metadata={"Date": None})
     fig.clear()
-    return png, svg, png.read_bytes()
+    return png.getvalue(), svg.getvalue()
+
+
+def _draw(build: Callable[[], Figure]) -> tuple[bytes, bytes] | str:
+    """``build()``'s figure as PNG and SVG bytes, or the one line saying why it failed."""
+    try:
+        return _figure_bytes(build())
+    except Exception as exc:  # noqa: BLE001 - one bad figure must not lose the report
+        return f"{type(exc).__name__}: {exc}"
+
+
+def _run_jobs(
+    aside: Callable[[], Any] | None, jobs: Sequence[Callable[[], Any]], workers: int
+) -> tuple[Any, list[Any]]:
+    """``aside()`` and every job's value, in order.
+
+    With ``workers > 1``, ``aside`` (the rendering: MuJoCo's, already imported by the
+    campaign's ``loky`` workers) runs on that pool while this process draws the figures
+    (matplotlib's, imported here); with 1, everything runs here. Each job catches its own
+    errors.
+    """
+    if aside is None or workers < 2:
+        return (None if aside is None else aside()), [job() for job in jobs]
+    from joblib import Parallel, delayed
+
+    box: list[Any] = []
+
+    def run_aside() -> None:
+        try:
+            box.extend(Parallel(n_jobs=1, backend="loky")([delayed(aside)()]))
+        except Exception:  # noqa: BLE001 - the pool failed (not the job): run it here below
+            pass
+
+    thread = threading.Thread(target=run_aside, name="edgecut-render", daemon=True)
+    thread.start()
+    values = [job() for job in jobs]
+    thread.join()
+    return (box[0] if box else aside()), values
 
 
 def _pick_failed(records: Sequence[TrialRecord]) -> TrialRecord | None:
@@ -118,7 +163,9 @@ def _scenario_of(
     return None
 
 
-def write_reproduce_report(result: ReproduceResult, *, render: bool = True) -> ReportFiles:
+def write_reproduce_report(
+    result: ReproduceResult, *, render: bool = True, workers: int = 1
+) -> ReportFiles:
     """:func:`write_report` of what :func:`edgecut.protocol.reproduce` returned, into its folder.
 
     The protocol writes ``results.json`` and the classifier; the report is its caller's.
@@ -131,6 +178,7 @@ def write_reproduce_report(result: ReproduceResult, *, render: bool = True) -> R
         dataset=result.dataset,
         scenario=result.scenario,
         render=render,
+        workers=workers,
     )
 
 
@@ -143,6 +191,7 @@ def write_report(
     dataset: SnapshotDataset | None = None,
     scenario: Scenario | None = None,
     render: bool = True,
+    workers: int = 1,
 ) -> ReportFiles:
     """Write the report of a reproduction: HTML page, Markdown tables, figures, rendering.
 
@@ -159,6 +208,9 @@ def write_report(
             boundary figure and the rendering (default: from ``results["config"]``).
         render: Render a still and a GIF of one closed-loop trial; skipped, and noted in
             the report, when no OpenGL context can be made.
+        workers: With 2 or more, the rendering runs on a local worker process (joblib's
+            ``loky`` pool, the one :func:`edgecut.run_campaign` uses) while this process
+            draws the figures; with 1, all in this process. The files are the same.
 
     Returns:
         The paths written. ``tables.md`` is :func:`tables_markdown` of the results, except
@@ -176,18 +228,10 @@ def write_report(
     figures: dict[str, tuple[Path, Path]] = {}
     fig_html: dict[str, _Figure] = {}
 
+    jobs: list[tuple[str, Callable[[], Figure], str]] = []
+
     def add_figure(name: str, build: Callable[[], Figure], caption: str) -> None:
-        try:
-            fig = build()
-            png, svg, data = _save(fig, fig_dir, name)
-        except Exception as exc:  # noqa: BLE001 - one bad figure must not lose the report
-            msg = f"figure '{name}' failed: {type(exc).__name__}: {exc}"
-            warnings.warn(msg, RuntimeWarning, stacklevel=3)
-            notes.append(msg)
-            fig_html[name] = _Figure(None, f'<p class="missing">{html.escape(msg)}</p>')
-            return
-        figures[name] = (png, svg)
-        fig_html[name] = _Figure(data, caption)
+        jobs.append((name, build, caption))
 
     def missing(key: str, name: str, why: str) -> None:
         notes.append(f"{name}: {why}")
@@ -330,6 +374,7 @@ def write_report(
     still: Path | None = None
     gif: Path | None = None
     render_html = ""
+    to_render: tuple[TrialRecord, Fruit, Knife] | None = None
     if shown is None:
         missing("paths", "paths against the boundary", "no closed-loop trial records")
     else:
@@ -362,10 +407,35 @@ def write_report(
                 "past the boundary.",
             )
             if render:
-                still, gif, render_html = _render(rec, f, kn, out / "render", notes)
+                to_render = (rec, f, kn)
             else:
                 notes.append("rendering not requested")
                 render_html = '<p class="missing">Rendering not requested.</p>'
+
+    # -------- Draw every figure, and the rendering beside them; write them.
+    rendering, drawn = _run_jobs(
+        None if to_render is None else functools.partial(_render, *to_render, out / "render"),
+        [functools.partial(_draw, build) for _, build, _ in jobs],
+        workers,
+    )
+    if rendering is not None:
+        still, gif, render_html, render_notes = rendering
+        for msg in render_notes:
+            if msg.startswith("rendering failed"):
+                warnings.warn(msg, RuntimeWarning, stacklevel=2)
+            notes.append(msg)
+    for (name, _, caption), value in zip(jobs, drawn, strict=True):
+        if isinstance(value, str):
+            msg = f"figure '{name}' failed: {value}"
+            warnings.warn(msg, RuntimeWarning, stacklevel=2)
+            notes.append(msg)
+            fig_html[name] = _Figure(None, f'<p class="missing">{html.escape(msg)}</p>')
+            continue
+        png, svg = fig_dir / f"{name}.png", fig_dir / f"{name}.svg"
+        png.write_bytes(value[0])
+        svg.write_bytes(value[1])
+        figures[name] = (png, svg)
+        fig_html[name] = _Figure(value[0], caption)
 
     # -------- Tables and text.
     one, two = _all_tables(results, records)
@@ -381,9 +451,12 @@ def write_report(
 
 
 def _render(
-    record: TrialRecord, fruit: Fruit, knife: Knife, folder: Path, notes: list[str]
-) -> tuple[Path | None, Path | None, str]:
-    """Still and GIF of one trial; (None, None, note) when no OpenGL context can be made."""
+    record: TrialRecord, fruit: Fruit, knife: Knife, folder: Path
+) -> tuple[Path | None, Path | None, str, list[str]]:
+    """Still and GIF of one trial, their HTML and the notes; no files when no OpenGL context.
+
+    It may run in a worker process: it returns its notes rather than warning.
+    """
     truth = record.truth or {}
     edge = truth.get("edge")
     if edge is not None and len(edge):
@@ -402,20 +475,14 @@ def _render(
         )
         gif = render_trial(fruit, record, folder / "trial.gif", knife=knife, fps=10.0)
     except RenderingUnavailable as exc:
-        notes.append(f"rendering unavailable: {exc}")
-        return (
-            None,
-            None,
-            (
-                f'<p class="missing">Rendering left out: no offscreen OpenGL context '
-                f"({html.escape(str(exc))}).</p>"
-            ),
+        why = (
+            f'<p class="missing">Rendering left out: no offscreen OpenGL context '
+            f"({html.escape(str(exc))}).</p>"
         )
+        return None, None, why, [f"rendering unavailable: {exc}"]
     except Exception as exc:  # noqa: BLE001 - a report must not fail on a picture
         msg = f"rendering failed: {type(exc).__name__}: {exc}"
-        warnings.warn(msg, RuntimeWarning, stacklevel=2)
-        notes.append(msg)
-        return None, None, f'<p class="missing">{html.escape(msg)}</p>'
+        return None, None, f'<p class="missing">{html.escape(msg)}</p>', [msg]
     caption = (
         f"Rendering of closed-loop trial seed {record.seed} ({record.outcome}), in the section "
         "through the scooped segment: pulp red, peel cream, the executed edge path green in "
@@ -428,4 +495,4 @@ def _render(
         + _img(gif.read_bytes(), "image/gif", "trial replay")
         + f"</div><figcaption>{html.escape(caption)}</figcaption></figure>"
     )
-    return still, gif, body
+    return still, gif, body, []
