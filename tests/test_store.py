@@ -765,3 +765,34 @@ def test_a_store_killed_while_being_created_opens(tmp_path: Path) -> None:
     again.write(0, synthetic())
     assert (root / "meta" / "tasks.parquet").exists()
     assert json.loads((root / "meta" / "info.json").read_text())["total_episodes"] == 1
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    return {
+        str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()
+    }
+
+
+def test_a_read_only_store_never_creates_or_changes_a_file(tmp_path: Path) -> None:
+    from edgecut.exceptions import StateError
+    from edgecut.store import StoreError
+
+    with pytest.raises(StoreError, match="does not exist: expected a trial store"):
+        TrialStore(tmp_path / "typo", mode="r")
+    assert not (tmp_path / "typo").exists()
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "a.txt").write_text("x")
+    with pytest.raises(StoreError, match="has no meta/edgecut.json"):
+        TrialStore(tmp_path / "notes", mode="r")
+    with pytest.raises(InvalidValueError, match="mode must be 'a'"):
+        TrialStore(tmp_path / "s", mode="w")
+
+    TrialStore(tmp_path / "s").write(0, synthetic(seed=0))
+    before = _tree(tmp_path / "s")
+    ro = TrialStore(tmp_path / "s", mode="r", config_hash="abc", campaign={"seed": 1})
+    assert ro.read_only and ro.indices() == [0]
+    assert_same(ro.read(0), synthetic(seed=0))
+    for call in (lambda: ro.write(1, synthetic(seed=1)), ro.sync, ro.remove_temporary_files):
+        with pytest.raises(StateError, match="opened read-only"):
+            call()
+    assert _tree(tmp_path / "s") == before

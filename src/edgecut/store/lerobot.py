@@ -12,11 +12,12 @@ from typing import Any
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.parquet as pq
 
 from edgecut.media import MEDIUM_NAMES
 from edgecut.store.atomic import _parquet_bytes
 from edgecut.store.episodes import _Episode
-from edgecut.store.records import _float_from_json, _snapshots_of
+from edgecut.store.records import _float_from_json, _snapshots_of, _to_numpy
 
 __all__ = [
     "CHUNKS_SIZE",
@@ -162,3 +163,37 @@ def _features(schema: pa.Schema, joint_names: Sequence[str]) -> dict[str, Any]:
             feature["info"] = {"codes": list(MEDIUM_NAMES)}
         out[field.name] = feature
     return out
+
+
+def _info(episodes: list[_Episode], joint_names: Sequence[str], robot_type: str) -> dict[str, Any]:
+    """``meta/info.json`` of a store holding ``episodes``."""
+    features: dict[str, Any] = {}
+    fps = 0
+    for ep in episodes:  # the first readable trial describes the dataset
+        try:
+            schema = pq.read_schema(ep.path)
+            t = _to_numpy(pq.read_table(ep.path, columns=["timestamp"]).column(0))
+        except (OSError, pa.ArrowException):
+            continue
+        features = _features(schema, joint_names)
+        if len(t) > 1:
+            dt = float(np.median(np.diff(t)))
+            fps = int(round(1.0 / dt)) if dt > 0 else 0
+        break
+    n = len(episodes)
+    frames = sum(e.length for e in episodes)
+    return {
+        "codebase_version": CODEBASE_VERSION,
+        "robot_type": robot_type,
+        "total_episodes": n,
+        "total_frames": frames,
+        "total_tasks": 1,
+        "chunks_size": CHUNKS_SIZE,
+        "data_files_size_in_mb": 100,
+        "video_files_size_in_mb": 500,
+        "fps": fps,
+        "splits": {"train": f"0:{n}"},
+        "data_path": DATA_PATH,
+        "video_path": None,
+        "features": features,
+    }

@@ -21,7 +21,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from edgecut.exceptions import InvalidValueError
+from edgecut.exceptions import InvalidValueError, StateError
 from edgecut.robot.pr2 import PR2_JOINT_NAMES
 from edgecut.store.atomic import _TMP_SUFFIX, _atomic_write, _json_bytes, _only_leftovers
 from edgecut.store.episodes import EpisodeInfo, StoreSummary, _Episode, _load_episode
@@ -41,7 +41,7 @@ from edgecut.store.lerobot import (
     INFO_PATH,
     TASKS_PATH,
     _episodes_bytes,
-    _features,
+    _info,
     _offsets,
     _tasks_bytes,
 )
@@ -51,7 +51,6 @@ from edgecut.store.records import (
     _decode,
     _encode,
     _jsonable,
-    _to_numpy,
     _trial_meta,
 )
 from edgecut.trial import TrialRecord
@@ -85,6 +84,9 @@ class TrialStore:
             another seed, DMP or controller.
         robot_type: LeRobot's ``robot_type``.
         joint_names: Names of the joint columns (default: the PR2 right arm's seven).
+        mode: ``"a"`` (the default) opens a store to read and add trials, creating it if
+            needed; ``"r"`` opens an existing store read-only: it never creates or changes
+            a file, refuses a folder that holds no store, and :meth:`write` raises.
 
     Attributes:
         root: The directory.
@@ -113,13 +115,23 @@ class TrialStore:
         campaign: Mapping[str, Any] | None = None,
         robot_type: str = "pr2",
         joint_names: Sequence[str] | None = None,
+        mode: str = "a",
     ) -> None:
+        if mode not in ("a", "r"):
+            raise InvalidValueError(f"mode must be 'a' (read and add) or 'r' (read); got {mode!r}")
         self.root = Path(root)
+        self.read_only = mode == "r"
         self.corrupt: list[Path] = []
         self._episodes: dict[int, _Episode] = {}
         meta_path = self.root / STORE_META_PATH
         if meta_path.exists():
             self._meta = self._load_store_meta(meta_path)
+        elif self.read_only:
+            what = "does not exist" if not self.root.exists() else f"has no {STORE_META_PATH}"
+            raise StoreError(
+                f"{str(self.root)!r} {what}: expected a trial store (a folder written by "
+                "'edgecut collect', 'edgecut import' or 'edgecut reproduce')"
+            )
         else:
             if self.root.exists() and not _only_leftovers(self.root):
                 raise StoreError(
@@ -209,15 +221,16 @@ class TrialStore:
                     f"store {str(self.root)!r} holds trials of configuration(s) {others}; the "
                     f"caller's configuration is {config_hash}"
                 )
-            if stored is None:
+            if stored is None and not self.read_only:
                 self._meta["config_hash"] = config_hash
                 changed = True
         if campaign is not None:
             given = json.loads(json.dumps(_jsonable(dict(campaign)), sort_keys=True))
             stored_campaign = self._meta.get("campaign")
             if stored_campaign is None:
-                self._meta["campaign"] = given
-                changed = True
+                if not self.read_only:
+                    self._meta["campaign"] = given
+                    changed = True
             elif stored_campaign != given:
                 keys = sorted(set(stored_campaign) | set(given))
                 diff = [
@@ -266,6 +279,7 @@ class TrialStore:
 
         Call it only when no other process writes the store (a campaign does at its start).
         """
+        self._check_writable()
         removed = []
         for pattern in ("data/chunk-*/.*" + _TMP_SUFFIX, "meta/.*" + _TMP_SUFFIX):
             for path in sorted(self.root.glob(pattern)):
@@ -277,6 +291,13 @@ class TrialStore:
                 path.unlink()
                 removed.append(path)
         return removed
+
+    def _check_writable(self) -> None:
+        if self.read_only:
+            raise StateError(
+                f"store {str(self.root)!r} was opened read-only (mode='r'); open it with "
+                "mode='a' to add trials"
+            )
 
     # ------------------------------------------------------------------ mapping API
     def indices(self) -> list[int]:
@@ -324,6 +345,7 @@ class TrialStore:
             StoreWriteError: If a file cannot be written. A failure while writing the
                 trial's own file leaves the store as it was.
         """
+        self._check_writable()
         index = _check_index(index)
         _check_record(record, f"trial {index}")
         path = self._data_path(index)
@@ -360,6 +382,7 @@ class TrialStore:
         ``meta/info.json`` (and ``meta/tasks.parquet`` if a crash left it unwritten).
         :meth:`write` calls it; call it after a crash to repair.
         """
+        self._check_writable()
         if not (self.root / TASKS_PATH).exists():  # a store killed while being created
             _atomic_write(self.root / TASKS_PATH, _tasks_bytes())
         expected = _offsets({i: e.length for i, e in self._episodes.items()})
@@ -374,39 +397,12 @@ class TrialStore:
     def _write_index_meta(self) -> None:
         episodes = [self._episodes[i] for i in sorted(self._episodes)]
         _atomic_write(self.root / EPISODES_PATH, _episodes_bytes(episodes))
-        _atomic_write(self.root / INFO_PATH, _json_bytes(self._info(episodes), indent=4))
-
-    def _info(self, episodes: list[_Episode]) -> dict[str, Any]:
-        features: dict[str, Any] = {}
-        fps = 0
-        for ep in episodes:  # the first readable trial describes the dataset
-            try:
-                schema = pq.read_schema(ep.path)
-                t = _to_numpy(pq.read_table(ep.path, columns=["timestamp"]).column(0))
-            except (OSError, pa.ArrowException):
-                continue
-            features = _features(schema, self.joint_names)
-            if len(t) > 1:
-                dt = float(np.median(np.diff(t)))
-                fps = int(round(1.0 / dt)) if dt > 0 else 0
-            break
-        n = len(episodes)
-        frames = sum(e.length for e in episodes)
-        return {
-            "codebase_version": CODEBASE_VERSION,
-            "robot_type": self._meta.get("robot_type", "pr2"),
-            "total_episodes": n,
-            "total_frames": frames,
-            "total_tasks": 1,
-            "chunks_size": CHUNKS_SIZE,
-            "data_files_size_in_mb": 100,
-            "video_files_size_in_mb": 500,
-            "fps": fps,
-            "splits": {"train": f"0:{n}"},
-            "data_path": DATA_PATH,
-            "video_path": None,
-            "features": features,
-        }
+        _atomic_write(
+            self.root / INFO_PATH,
+            _json_bytes(
+                _info(episodes, self.joint_names, self._meta.get("robot_type", "pr2")), indent=4
+            ),
+        )
 
     # ------------------------------------------------------------------ reading
     def read(self, index: int) -> TrialRecord:
