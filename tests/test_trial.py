@@ -202,3 +202,66 @@ def test_a_retreat_in_the_papers_loop_runs_back_on_the_clock_and_the_path_comple
     assert back.n_ticks == plain.n_ticks + 40
     np.testing.assert_array_equal(back.nominal[-1], plain.nominal[-1])
     assert "did not complete" not in back.reason
+
+
+def _record_bytes(rec: Any) -> dict[str, bytes | object]:
+    import dataclasses
+
+    out: dict[str, bytes | object] = {}
+    for f in dataclasses.fields(rec):
+        value = getattr(rec, f.name)
+        if isinstance(value, np.ndarray):
+            out[f.name] = (value.dtype.str, value.shape, value.tobytes())
+        elif isinstance(value, dict):
+            out[f.name] = {k: np.asarray(v).tobytes() for k, v in value.items()}
+        else:
+            out[f.name] = value
+    return out
+
+
+ABORTING = CuttingEnv(load_scenario(on_failure="abort"))
+
+
+@pytest.mark.parametrize(
+    ("env", "make", "mode", "seed"),
+    [
+        (ENV, lambda: None, "paper", 2),  # open loop, every path to its end
+        (ABORTING, lambda: None, "paper", 5),  # open loop, stopped at the first failure
+        (ABORTING, lambda: Constant((0.0, 0.0, -0.004)), "paper", 1),
+        (ENV, lambda: Constant((0.0, 0.003, 0.0)), "paper", 7),
+        (ABORTING, lambda: AbortAfter(5), "paper", 3),
+        (ENV, lambda: Constant((0.0, 0.0, -0.002)), "continuous", 4),
+    ],
+    ids=["open", "open-abort", "paper-abort", "paper", "controller-abort", "continuous"],
+)
+def test_the_segments_run_in_blocks_give_the_tick_by_tick_record_to_the_bit(
+    env: CuttingEnv, make: Any, mode: str, seed: int
+) -> None:
+    by_tick = run_trial(env, DMP, make(), seed=seed, mode=mode, blocks=False)  # type: ignore[arg-type]
+    by_block = run_trial(env, DMP, make(), seed=seed, mode=mode)  # type: ignore[arg-type]
+    assert _record_bytes(by_block) == _record_bytes(by_tick)
+
+
+def test_step_many_is_step_per_row_and_stops_at_the_first_failure() -> None:
+    from edgecut.exceptions import ShapeError
+
+    rec = run_trial(ABORTING, DMP, seed=5, blocks=False)
+    assert rec.outcome == "stuck_in_peel"
+    targets = np.array(rec.q_target[1:])
+    for physics in ("compiled", "python"):
+        env = CuttingEnv(load_scenario(on_failure="abort"), physics=physics)  # type: ignore[arg-type]
+        env.reset(seed=5)
+        rows = []
+        while not env.terminated:
+            block = env.step_many(targets[sum(len(b) for b in rows) :])
+            rows.append(block)
+        assert sum(len(b) for b in rows) == rec.n_ticks - 1  # the failure's tick ends it
+        np.testing.assert_array_equal(np.concatenate([b.effort for b in rows]), rec.effort[1:])
+        np.testing.assert_array_equal(np.concatenate([b.t for b in rows]), rec.t[1:])
+        assert env.data.time == rec.t[-1] and rows[-1].last.t == rec.t[-1]
+        assert env.outcome is not None and env.outcome.kind == rec.outcome
+    with pytest.raises(InvalidValueError, match="row 1 is"):
+        env.reset(seed=5)
+        env.step_many(np.vstack([targets[0], np.full(7, np.nan)]))
+    with pytest.raises(ShapeError, match=r"shape \(r, 7\)"):
+        env.step_many(targets[0])

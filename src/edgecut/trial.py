@@ -36,7 +36,7 @@ import numpy.typing as npt
 
 from edgecut.exceptions import InvalidValueError
 from edgecut.media import MEDIUM_NAMES
-from edgecut.robot import Pose, Robot, RobotState
+from edgecut.robot import Pose, Robot, RobotState, StateBlock
 
 __all__ = ["N_SNAPSHOTS", "TrialRecord", "run_trial", "Correction", "MotionPrimitive"]
 
@@ -172,6 +172,7 @@ def run_trial(
     posture_gain: float = 0.0,
     controller_name: str | None = None,
     max_extra_time: float = 3.0,
+    blocks: bool = True,
 ) -> TrialRecord:
     """Run one trial of the nominal path, open loop or corrected.
 
@@ -190,6 +191,10 @@ def run_trial(
         controller_name: Name recorded in the trial (defaults to the controller's class).
         max_extra_time: Time (s) a controller that reverses the path (one with a
             ``path_rate`` attribute) may add to the trial; the trial ends when it is used up.
+        blocks: Run the ticks up to each segment's end in one ``robot.step_many`` call when
+            the robot has one (the simulator) and the controller does not act between
+            (open loop, or paper mode without path reversal). ``False`` steps tick by tick:
+            the same record, to the bit (``tests/test_trial.py``), only slower.
 
     Returns:
         The trial's record.
@@ -235,35 +240,69 @@ def run_trial(
     ramp_from = np.zeros(3)
     ramp_to = np.zeros(3)
     ramp_start, ramp_end = 0, 1
-    for tick in range(1, n_total + 1):
-        if advance is not None:
-            advance(float(state.t))
-        rate = float(getattr(controller, "path_rate", 1.0)) if can_reverse else 1.0
-        if rate < 0.0 and path_i > 0:
-            path_i -= 1
-            nominal = history[path_i]
-        elif rate > 0.0 and path_i < n_path:
-            path_i += 1
-            if path_i < len(history):
-                nominal = history[path_i]
+    # The ticks up to the next event (a segment's end, where the paper's controller acts,
+    # or the trial's end) do not depend on their states: they are planned first, then run,
+    # in one call of ``step_many`` for a robot that has it (the simulator), else tick by
+    # tick. A controller that acts every tick (continuous mode) or may reverse the path
+    # plans one tick at a time.
+    step_many = getattr(robot, "step_many", None) if blocks else None
+    one_by_one = can_reverse or (controller is not None and mode == "continuous")
+    tick = 0
+    while tick < n_total:
+        plan: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]] = []
+        p_i, p_settled, p_nominal, p_offset, p_q = path_i, settled, nominal, offset, q_cmd
+        while tick + len(plan) < n_total:
+            if advance is not None:
+                advance(float(state.t))
+            rate = float(getattr(controller, "path_rate", 1.0)) if can_reverse else 1.0
+            if rate < 0.0 and p_i > 0:
+                p_i -= 1
+                p_nominal = history[p_i]
+            elif rate > 0.0 and p_i < n_path:
+                p_i += 1
+                if p_i < len(history):
+                    p_nominal = history[p_i]
+                else:
+                    out = dmp.step(dt)
+                    p_nominal = np.asarray(getattr(out, "pose", out), dtype=np.float64)
+                    history.append(p_nominal)
+            elif p_i >= n_path:
+                p_settled += 1
+            if mode == "paper" and controller is not None:
+                frac = min(1.0, (p_i - ramp_start) / max(ramp_end - ramp_start, 1))
+                p_offset = ramp_from + (ramp_to - ramp_from) * max(frac, 0.0)
+            commanded = p_nominal.copy()
+            commanded[:3] += p_offset
+            p_q = arm.ik_step(
+                p_q,
+                Pose.from_array(commanded),
+                dt=dt,
+                posture_gain=posture_gain,
+                iterations=ik_iterations,
+            )
+            plan.append((p_q, p_nominal, commanded, p_offset, p_i, p_settled))
+            if (
+                one_by_one
+                or (seg < N_SNAPSHOTS and p_i == boundaries[seg])
+                or (p_i >= n_path and p_settled >= settle_ticks)
+            ):
+                break
+        done = 0
+        while done < len(plan):
+            if step_many is not None:
+                block = step_many(np.array([row[0] for row in plan[done:]]))
+                rec.add_block(block, plan[done : done + len(block)], belief)
+                done += len(block)
+                state = block.last
             else:
-                out = dmp.step(dt)
-                nominal = np.asarray(getattr(out, "pose", out), dtype=np.float64)
-                history.append(nominal)
-        elif path_i >= n_path:
-            settled += 1
-        if mode == "paper" and controller is not None:
-            frac = min(1.0, (path_i - ramp_start) / max(ramp_end - ramp_start, 1))
-            offset = ramp_from + (ramp_to - ramp_from) * max(frac, 0.0)
-        commanded = nominal.copy()
-        commanded[:3] += offset
-        target = Pose.from_array(commanded)
-        q_cmd = arm.ik_step(
-            q_cmd, target, dt=dt, posture_gain=posture_gain, iterations=ik_iterations
-        )
-        state = robot.step(q_cmd)
-        rec.add(state, q_cmd, nominal, commanded, offset, belief, getattr(robot, "truth", None))
-        at_boundary = seg < N_SNAPSHOTS and path_i == boundaries[seg]
+                state = robot.step(plan[done][0])
+                rec.add(state, *plan[done][:4], belief, getattr(robot, "truth", None))
+                done += 1
+            if done < len(plan) and getattr(robot, "terminated", False):
+                break
+        tick += done
+        q_cmd, nominal, _, offset, path_i, settled = plan[done - 1]
+        at_boundary = done == len(plan) and seg < N_SNAPSHOTS and path_i == boundaries[seg]
         if at_boundary:
             snapshot_ticks[seg] = tick
             snapshots[seg] = state.effort
@@ -382,6 +421,25 @@ class _Recorder:
             self.force[i] = truth.force
             self.edge[i] = truth.edge_position
         self.n += 1
+
+    def add_block(self, block: StateBlock, rows: list[Any], belief: float) -> None:
+        """The ticks of ``block``, with their planned (target, nominal, commanded, offset)."""
+        i, r = self.n, len(block)
+        k = i + r
+        self.t[i:k] = block.t
+        self.q[i:k] = block.q
+        self.dq[i:k] = block.dq
+        self.effort[i:k] = block.effort
+        self.tool[i:k] = block.tool
+        for name, j in (("q_target", 0), ("nominal", 1), ("commanded", 2), ("offset", 3)):
+            getattr(self, name)[i:k] = [row[j] for row in rows]
+        self.belief[i:k] = belief
+        truth = block.truth
+        if truth is not None:
+            self.has_truth = True
+            for name in ("medium", "peel_depth", "pulp_margin", "max_force", "force", "edge"):
+                getattr(self, name)[i:k] = truth[name]
+        self.n = k
 
     def arrays(self) -> dict[str, Any]:
         n = self.n

@@ -11,7 +11,7 @@
 from __future__ import annotations
 
 from edgecut.robot.arm import DEFAULT_DAMPING, DEFAULT_POSTURE_GAIN, ArmModel, IKResult
-from edgecut.robot.base import Pose, Robot, RobotState
+from edgecut.robot.base import Pose, Robot, RobotState, StateBlock
 from edgecut.robot.pr2 import (
     PR2_DEFAULT_POSTURE,
     PR2_EFFORT_LIMITS,
@@ -56,6 +56,7 @@ __all__ = [
     "Pose",
     "Robot",
     "RobotState",
+    "StateBlock",
     "UrdfJointLimits",
     "load_urdf_spec",
     "pr2_right_arm",

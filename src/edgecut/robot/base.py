@@ -21,7 +21,7 @@ from edgecut.exceptions import InvalidValueError, ShapeError
 if TYPE_CHECKING:
     from edgecut.robot.arm import ArmModel
 
-__all__ = ["Pose", "Robot", "RobotState", "rotation_matrix"]
+__all__ = ["Pose", "Robot", "RobotState", "StateBlock", "rotation_matrix"]
 
 #: How far from 1 a quaternion's norm may be before :class:`Pose` refuses it (it is then
 #: renormalised exactly); catches (x, y, z, w) mix-ups and unnormalised interpolation.
@@ -223,6 +223,40 @@ class RobotState:
     def n_joints(self) -> int:
         """Number of joints."""
         return int(self.q.shape[0])
+
+
+@dataclass(frozen=True, eq=False)
+class StateBlock:
+    """Ticks a robot ran in one call (``step_many``): row ``i`` is tick ``i``'s state.
+
+    A robot that can run several control periods toward known targets in one call (the
+    simulator: one compiled call for a whole segment of the path) offers
+    ``step_many(q_targets) -> StateBlock``; :func:`edgecut.trial.run_trial` uses it where the
+    targets of the coming ticks do not depend on their states. Row ``i`` holds exactly what
+    ``step(q_targets[i])`` would have returned.
+
+    Attributes:
+        t: (r,) time at each tick's end [s].
+        q: (r, n) joint positions [rad].
+        dq: (r, n) joint velocities [rad/s].
+        effort: (r, n) joint efforts [N m].
+        tool: (r, 7) tool poses ``[x, y, z, qw, qx, qy, qz]`` in the root frame.
+        truth: Per-tick ground truth arrays by name (the simulator's: ``medium`` codes,
+            ``peel_depth``, ``pulp_margin``, ``max_force``, ``force``, ``edge``), or
+            ``None`` for a robot that has none.
+        last: The last tick's :class:`RobotState` (what ``step`` would have returned).
+    """
+
+    t: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+    effort: np.ndarray
+    tool: np.ndarray
+    truth: dict[str, np.ndarray] | None
+    last: RobotState
+
+    def __len__(self) -> int:
+        return int(self.t.shape[0])
 
 
 @runtime_checkable

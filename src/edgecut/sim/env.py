@@ -33,14 +33,14 @@ import numpy.typing as npt
 from edgecut._validation import as_array
 from edgecut.config import Scenario
 from edgecut.exceptions import InvalidValueError, ShapeError, SimulationDiverged, StateError
-from edgecut.robot import ArmModel, Pose, RobotState
+from edgecut.robot import ArmModel, Pose, RobotState, StateBlock
 from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
 from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
 from edgecut.sim.fruit import MEDIUM_NAMES, Fruit, FruitSampler
 from edgecut.sim.outcome import GroundTruth, Outcome
-from edgecut.sim.physics import PHYSICS, Physics, make_period
+from edgecut.sim.physics import PHYSICS, CompiledPeriod, Physics, make_period
 from edgecut.sim.world import EDGE_SITE, KNIFE_BODY, ROOT_BODY, TOOL_SITE, world_model
 
 __all__ = ["CuttingEnv"]
@@ -266,6 +266,92 @@ class CuttingEnv:
         self.truth = truth
         return self._state()
 
+    def step_many(self, q_targets: npt.ArrayLike) -> StateBlock:
+        """Advance control periods toward the rows of ``q_targets``: :meth:`step` per row.
+
+        The compiled world runs them in one call. The block ends early, after the tick at
+        which the trial's first failure is found (so that the caller can stop on
+        :attr:`terminated`) or at the end of the sensor noise drawn so far: call again with
+        the rows not run. Row ``i`` of the result is what ``step(q_targets[i])`` would have
+        returned, to the bit, and the environment is left as those calls would leave it.
+
+        Args:
+            q_targets: (r, 7) joint position targets (rad), r >= 1.
+
+        Returns:
+            The ticks run (at least one), with their ground truth.
+
+        Raises:
+            StateError: Before :meth:`reset`.
+            ShapeError: If ``q_targets`` is not of shape (r, 7).
+            InvalidValueError: If ``q_targets`` holds NaN or Inf (nothing is run).
+            SimulationDiverged: If the physics produced a non-finite state.
+        """
+        if self._stamp < 0:
+            raise StateError("step_many() called before reset(); call reset(seed=...) first")
+        n = len(PR2_ARM_JOINTS)
+        targets = np.ascontiguousarray(as_array(q_targets, "q_targets"))
+        if targets.ndim != 2 or targets.shape[1] != n or targets.shape[0] < 1:
+            raise ShapeError(
+                f"q_targets must have shape (r, {n}), r >= 1, one row of targets per tick; "
+                f"got shape {targets.shape}"
+            )
+        if not np.isfinite(targets).all():
+            row = int(np.flatnonzero(~np.isfinite(targets).all(axis=1))[0])
+            raise InvalidValueError(
+                f"q_targets must be finite; row {row} is {targets[row].tolist()} (no NaN is "
+                "ever sent to the arm)"
+            )
+        if not isinstance(self._period, CompiledPeriod):
+            return self._step_rows(targets)
+        outs, ticks = self._period.run_block(targets)
+        if not self._period.finite:
+            raise SimulationDiverged(
+                f"trial seed {self._seed}: the physics diverged at t={self.data.time:.3f} s "
+                "(non-finite joint state); the trial cannot continue"
+            )
+        self._stamp += len(ticks)
+        truth = {
+            "medium": ticks[:, 4].astype(np.int8),
+            "peel_depth": ticks[:, 1],
+            "pulp_margin": ticks[:, 5],
+            "max_force": ticks[:, 2],
+            "force": outs[:, 28:31],
+            "edge": outs[:, 31:34],
+        }
+        return StateBlock(
+            ticks[:, 0], outs[:, 0:7], outs[:, 7:14], outs[:, 14:21], outs[:, 21:28], truth,
+            self._state(),
+        )  # fmt: skip
+
+    def _step_rows(self, targets: np.ndarray) -> StateBlock:
+        """:meth:`step_many` as :meth:`step` per row (the pure-Python world)."""
+        states: list[RobotState] = []
+        truths: list[GroundTruth] = []
+        for target in targets:
+            had_outcome = self.outcome is not None
+            states.append(self.step(target))
+            assert self.truth is not None
+            truths.append(self.truth)
+            if self.outcome is not None and not had_outcome:
+                break
+        return StateBlock(
+            np.array([s.t for s in states]),
+            np.array([s.q for s in states]),
+            np.array([s.dq for s in states]),
+            np.array([s.effort for s in states]),
+            np.array([s.tool_pose.as_array() for s in states]),
+            {
+                "medium": np.array([MEDIUM_NAMES.index(t.medium) for t in truths], np.int8),
+                "peel_depth": np.array([t.peel_depth for t in truths]),
+                "pulp_margin": np.array([t.pulp_margin for t in truths]),
+                "max_force": np.array([t.max_force for t in truths]),
+                "force": np.array([t.force for t in truths]),
+                "edge": np.array([t.edge_position for t in truths]),
+            },
+            states[-1],
+        )
+
     # ------------------------------------------------------------------ outcome
     def _check_outcome(self, peel_depth: float, pulp_margin: float, t: float) -> None:
         fruit = self.fruit
@@ -361,13 +447,26 @@ class CuttingEnv:
     def _noise_row(self) -> np.ndarray:
         """The sensor noise of the next sample (drawn 1024 samples at a time)."""
         if self._noise_i >= len(self._noise):
-            self._noise = self.scenario.sensor.noise_std * self._noise_rng.standard_normal(
-                (1024, len(PR2_ARM_JOINTS))
-            )
-            self._noise_i = 0
+            self._draw_noise()
         row = self._noise[self._noise_i]
         self._noise_i += 1
         return row
+
+    def _noise_rows(self, n: int) -> np.ndarray:
+        """The noise of the next samples, at most ``n`` and at least one, not yet taken.
+
+        The rows :meth:`_noise_row` would give, up to the end of the 1024 drawn: the caller
+        advances ``_noise_i`` by the number it used.
+        """
+        if self._noise_i >= len(self._noise):
+            self._draw_noise()
+        return self._noise[self._noise_i : self._noise_i + n]
+
+    def _draw_noise(self) -> None:
+        self._noise = self.scenario.sensor.noise_std * self._noise_rng.standard_normal(
+            (1024, len(PR2_ARM_JOINTS))
+        )
+        self._noise_i = 0
 
     def _measure(self, command: np.ndarray) -> np.ndarray:
         sensor = self.scenario.sensor

@@ -33,7 +33,14 @@ from edgecut.robot.compiled import forward
 from edgecut.robot.mjlib import ccall
 from edgecut.sim.tissue_kernels import AIR, tissue_step
 
-__all__ = ["OUT_FIELDS", "PERIOD_FIELDS", "control_period", "pid_step"]
+__all__ = [
+    "OUT_FIELDS",
+    "PERIOD_FIELDS",
+    "TICK_FIELDS",
+    "control_period",
+    "control_periods",
+    "pid_step",
+]
 
 PERIOD_FIELDS = (
     "max_depth",
@@ -293,3 +300,162 @@ def control_period(
     for i in range(3):
         out[k0 + 7 + i] = sample[i]
         out[k0 + 10 + i] = point[i]
+
+
+TICK_FIELDS = ("t", "max_depth", "max_force", "edge_depth", "medium", "pulp_margin", "clipped")
+"""What :func:`control_periods` keeps per period in its ``ticks`` rows: the time at the
+period's end, the period's extrema, the signed depth of the edge sample nearest the peel,
+the medium code and pulp margin of the last step, and whether the target was clipped."""
+
+
+@njit(cache=True, nogil=True)
+def control_periods(
+    n: int,
+    t0: float,
+    requests: np.ndarray,
+    noises: np.ndarray,
+    outs: np.ndarray,
+    ticks: np.ndarray,
+    step1: int,
+    step2: int,
+    object_velocity: int,
+    model: int,
+    data: int,
+    n_sub: int,
+    dt: float,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    target: np.ndarray,
+    offset: np.ndarray,
+    quantum: float,
+    qpos: np.ndarray,
+    qvel: np.ndarray,
+    ctrl: np.ndarray,
+    gains: np.ndarray,
+    limit: np.ndarray,
+    integral: np.ndarray,
+    command: np.ndarray,
+    qpos_all: np.ndarray,
+    qvel_all: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    xipos: np.ndarray,
+    xfrc: np.ndarray,
+    site_type: int,
+    edge_site: int,
+    knife_body: int,
+    fruit: np.ndarray,
+    waves: np.ndarray,
+    phases: np.ndarray,
+    amps: np.ndarray,
+    params: np.ndarray,
+    table: np.ndarray,
+    spread: np.ndarray,
+    state: np.ndarray,
+    sample: np.ndarray,
+    depth: np.ndarray,
+    scratch: np.ndarray,
+    point: np.ndarray,
+    hold_depth: float,
+    tear_margin: float,
+    period: np.ndarray,
+    arm_functions: np.ndarray,
+    arm_model: int,
+    arm_data: int,
+    arm_qpos: np.ndarray,
+    arm_qadr: np.ndarray,
+    arm_site_xpos: np.ndarray,
+    arm_site_xmat: np.ndarray,
+    arm_root: np.ndarray,
+    arm_root_quat_inv: np.ndarray,
+    quat_scratch: np.ndarray,
+) -> int:
+    """Up to ``n`` control periods in a row, each exactly :func:`control_period`'s.
+
+    Period ``i`` tracks ``requests[i]`` with the sensor noise ``noises[i]`` and writes
+    ``outs[i]`` (:data:`OUT_FIELDS`) and ``ticks[i]`` (:data:`TICK_FIELDS`). The time runs
+    from ``t0`` as MuJoCo's does, one ``dt`` added per physics step. The block stops
+    early, after the period, when a period finds the trial's first failure (``period``'s
+    outcome turns non-zero) or the state diverges, and before a period whose request
+    holds a NaN or Inf (``period``'s ``bad_request`` set): what follows is the caller's.
+
+    Returns:
+        The number of periods run.
+    """
+    t = t0
+    for i in range(n):
+        had_outcome = period[4] != 0.0
+        control_period(
+            t,
+            requests[i],
+            noises[i],
+            outs[i],
+            step1,
+            step2,
+            object_velocity,
+            model,
+            data,
+            n_sub,
+            dt,
+            lower,
+            upper,
+            target,
+            offset,
+            quantum,
+            qpos,
+            qvel,
+            ctrl,
+            gains,
+            limit,
+            integral,
+            command,
+            qpos_all,
+            qvel_all,
+            site_xpos,
+            site_xmat,
+            xipos,
+            xfrc,
+            site_type,
+            edge_site,
+            knife_body,
+            fruit,
+            waves,
+            phases,
+            amps,
+            params,
+            table,
+            spread,
+            state,
+            sample,
+            depth,
+            scratch,
+            point,
+            hold_depth,
+            tear_margin,
+            period,
+            arm_functions,
+            arm_model,
+            arm_data,
+            arm_qpos,
+            arm_qadr,
+            arm_site_xpos,
+            arm_site_xmat,
+            arm_root,
+            arm_root_quat_inv,
+            quat_scratch,
+        )
+        if period[10] != 0.0:
+            return i
+        for _ in range(n_sub):
+            t += dt
+        row = ticks[i]
+        row[0] = t
+        row[1] = period[0]
+        row[2] = period[1]
+        row[3] = period[9]
+        row[4] = sample[3]
+        row[5] = sample[5]
+        row[6] = period[8]
+        if period[7] == 0.0 or (period[4] != 0.0 and not had_outcome):
+            return i + 1
+    return n
