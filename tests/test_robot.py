@@ -2,6 +2,7 @@ from __future__ import annotations
 
 from importlib.resources import as_file, files
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -21,7 +22,9 @@ from edgecut.robot import (
     PR2_EFFORT_LIMITS,
     PR2_JOINT_NAMES,
     PR2_PID_GAINS,
+    PR2_ROOT_BODY,
     PR2_SOFT_LIMITS,
+    PR2_TOOL_SITE,
     PR2_VELOCITY_LIMITS,
     ArmModel,
     IKResult,
@@ -728,3 +731,45 @@ def test_robot_protocol() -> None:
         state = robot.step(robot.arm.ik_step(state.q, target, dt=robot.control_dt))
     assert state.stamp == 100
     assert np.linalg.norm(state.tool_pose.error_to(target)) < 1e-6
+
+
+PYTHON_ARM = ArmModel(
+    pr2_spec().compile(),
+    PR2_TOOL_SITE,
+    PR2_ROOT_BODY,
+    PR2_JOINT_NAMES,
+    posture=PR2_DEFAULT_POSTURE,
+    compiled=False,
+)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    q=q_strategy(),
+    targets=st.lists(pose_strategy(), min_size=1, max_size=6),
+    use_dt=st.booleans(),
+    iterations=st.integers(1, 3),
+    posture_gain=st.sampled_from([0.0, 0.1]),
+)
+def test_ik_chain_is_ik_step_row_after_row_to_the_bit(
+    q: np.ndarray, targets: list[Pose], use_dt: bool, iterations: int, posture_gain: float
+) -> None:
+    rows = np.array([t.as_array() for t in targets])
+    kw: dict[str, Any] = {
+        "dt": 0.01 if use_dt else None,
+        "posture_gain": posture_gain,
+        "iterations": iterations,
+    }
+    for arm in (ARM, PYTHON_ARM):
+        prev, expected = q, []
+        for row in rows:
+            prev = arm.ik_step(prev, Pose.from_array(row), **kw)
+            expected.append(prev)
+        assert arm.ik_chain(q, rows, **kw).tobytes() == np.array(expected).tobytes()
+
+
+def test_ik_chain_refuses_a_bad_block() -> None:
+    with pytest.raises(ShapeError, match=r"targets must have shape \(r, 7\)"):
+        ARM.ik_chain(ARM.posture, np.zeros(7))
+    with pytest.raises(InvalidValueError):
+        ARM.ik_chain(ARM.posture, np.zeros((2, 7)))  # a zero quaternion

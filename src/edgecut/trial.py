@@ -249,9 +249,9 @@ def run_trial(
     one_by_one = can_reverse or (controller is not None and mode == "continuous")
     tick = 0
     while tick < n_total:
-        plan: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, int, int]] = []
-        p_i, p_settled, p_nominal, p_offset, p_q = path_i, settled, nominal, offset, q_cmd
-        while tick + len(plan) < n_total:
+        planned: list[tuple[np.ndarray, np.ndarray, np.ndarray, int, int]] = []
+        p_i, p_settled, p_nominal, p_offset = path_i, settled, nominal, offset
+        while tick + len(planned) < n_total:
             if advance is not None:
                 advance(float(state.t))
             rate = float(getattr(controller, "path_rate", 1.0)) if can_reverse else 1.0
@@ -273,20 +273,21 @@ def run_trial(
                 p_offset = ramp_from + (ramp_to - ramp_from) * max(frac, 0.0)
             commanded = p_nominal.copy()
             commanded[:3] += p_offset
-            p_q = arm.ik_step(
-                p_q,
-                Pose.from_array(commanded),
-                dt=dt,
-                posture_gain=posture_gain,
-                iterations=ik_iterations,
-            )
-            plan.append((p_q, p_nominal, commanded, p_offset, p_i, p_settled))
+            planned.append((p_nominal, commanded, p_offset, p_i, p_settled))
             if (
                 one_by_one
                 or (seg < N_SNAPSHOTS and p_i == boundaries[seg])
                 or (p_i >= n_path and p_settled >= settle_ticks)
             ):
                 break
+        q_rows = arm.ik_chain(
+            q_cmd,
+            [row[1] for row in planned],
+            dt=dt,
+            posture_gain=posture_gain,
+            iterations=ik_iterations,
+        )
+        plan = [(q, *row) for q, row in zip(q_rows, planned, strict=True)]
         done = 0
         while done < len(plan):
             if step_many is not None:

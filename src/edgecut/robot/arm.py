@@ -48,9 +48,9 @@ import numpy as np
 import numpy.typing as npt
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
-from edgecut.exceptions import InvalidValueError, UnknownNameError
+from edgecut.exceptions import InvalidValueError, ShapeError, UnknownNameError
 from edgecut.robot.base import Pose
-from edgecut.robot.compiled import ARM_FUNCTIONS, ik_steps
+from edgecut.robot.compiled import ik_arguments, ik_chain, ik_steps
 from edgecut.robot.kinematics import ArmKinematics, _readonly
 from edgecut.robot.urdf import (
     UrdfJointLimits,
@@ -335,38 +335,62 @@ class ArmModel(ArmKinematics):
     ) -> np.ndarray:
         """``iterations`` of :meth:`_step` in compiled code (:mod:`edgecut.robot.compiled`)."""
         out = np.empty(self._n)
-        model, data = self._addresses
-        ik_steps(
-            iterations,
-            ARM_FUNCTIONS,
-            model,
-            data,
-            self._site_id,
-            q,
-            tpos,
-            tquat,
-            self._no_limit if inv_limit is None else inv_limit,
-            inv_scale,
-            lam2,
-            kpost,
-            self._qpos,
-            self._qadr,
-            self._dadr,
-            self._site_xpos,
-            self._site_xmat,
-            self._root4,
-            self._root_quat_inv,
-            self._lower,
-            self._upper,
-            self._posture,
-            self._jacp,
-            self._jacr,
-            self._jac,
-            self._err,
-            self._kpose,
-            self._kwork,
-            out,
-        )
+        head, fixed = ik_arguments(self, inv_limit, inv_scale, lam2, kpost)
+        ik_steps(iterations, *head[:4], q, tpos, tquat, *head[4:], *fixed, out)  # type: ignore[call-arg]
+        return out
+
+    def _ik_settings(
+        self, dt: float | None, damping: float, posture_gain: float, iterations: int
+    ) -> tuple[np.ndarray | None, float, float, float]:
+        """``ik_step``'s settings checked: (inverse velocity limits, 1 / dt, λ², posture gain)."""
+        lam = check_positive(damping, "damping", allow_zero=True)
+        kpost = check_in_range(posture_gain, "posture_gain", 0.0, 1.0)
+        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
+            raise InvalidValueError(f"iterations must be an int >= 1; got {iterations!r}")
+        if dt is None:
+            return None, 1.0, lam * lam, kpost
+        return self._inv_velocity, 1.0 / check_positive(dt, "dt"), lam * lam, kpost
+
+    def ik_chain(
+        self,
+        q: npt.ArrayLike,
+        targets: npt.ArrayLike,
+        *,
+        dt: float | None = None,
+        damping: float = DEFAULT_DAMPING,
+        posture_gain: float = DEFAULT_POSTURE_GAIN,
+        iterations: int = 1,
+    ) -> np.ndarray:
+        """:meth:`ik_step` toward each row of ``targets``, each from the last result, to the bit.
+
+        Args:
+            q: (n_joints,) joint positions the first step starts from [rad].
+            targets: (r, 7) target poses ``[x, y, z, qw, qx, qy, qz]``, r >= 1.
+            dt: As :meth:`ik_step`.
+            damping: As :meth:`ik_step`.
+            posture_gain: As :meth:`ik_step`.
+            iterations: As :meth:`ik_step`.
+
+        Returns:
+            (r, n_joints) joint positions [rad].
+        """
+        rows = np.asarray(targets, dtype=np.float64)
+        if rows.ndim != 2 or rows.shape[1] != 7 or rows.shape[0] < 1:
+            raise ShapeError(f"targets must have shape (r, 7), r >= 1; got shape {rows.shape}")
+        poses = [Pose.from_array(row) for row in rows]
+        qa = self._check_vector(q, "q")
+        settings = self._ik_settings(dt, damping, posture_gain, iterations)
+        out = np.empty((len(poses), self._n))
+        if self._compiled:
+            tpos = np.array([pose.position for pose in poses])
+            tquat = np.array([pose.quaternion for pose in poses])
+            head, fixed = ik_arguments(self, *settings)
+            ik_chain(iterations, *head[:4], qa, tpos, tquat, *head[4:], *fixed, out)  # type: ignore[call-arg]
+            return out
+        for k, pose in enumerate(poses):
+            for _ in range(iterations):
+                qa = self._step(qa, pose.position, pose.quaternion, *settings)
+            out[k] = qa
         return out
 
     # ------------------------------------------------------------------ inverse kinematics
@@ -403,20 +427,13 @@ class ArmModel(ArmKinematics):
         """
         t = self._check_target(target)
         qa = self._check_vector(q, "q")
-        lam = check_positive(damping, "damping", allow_zero=True)
-        kpost = check_in_range(posture_gain, "posture_gain", 0.0, 1.0)
-        if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
-            raise InvalidValueError(f"iterations must be an int >= 1; got {iterations!r}")
-        if dt is None:
-            inv_limit, inv_dt = None, 1.0
-        else:
-            inv_limit, inv_dt = self._inv_velocity, 1.0 / check_positive(dt, "dt")
+        inv_limit, inv_dt, lam2, kpost = self._ik_settings(dt, damping, posture_gain, iterations)
         if self._compiled:
             return self._compiled_steps(
-                iterations, qa, t.position, t.quaternion, inv_limit, inv_dt, lam * lam, kpost
+                iterations, qa, t.position, t.quaternion, inv_limit, inv_dt, lam2, kpost
             )
         for _ in range(iterations):
-            qa = self._step(qa, t.position, t.quaternion, inv_limit, inv_dt, lam * lam, kpost)
+            qa = self._step(qa, t.position, t.quaternion, inv_limit, inv_dt, lam2, kpost)
         return qa
 
     def ik(

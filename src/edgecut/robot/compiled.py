@@ -13,12 +13,14 @@ where the Python path calls numpy's ``matmul``). The Python path stays the refer
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from numba import njit
 
 from edgecut.robot.mjlib import ADDRESS, ccall
 
-__all__ = ["ARM_FUNCTIONS", "forward", "ik_steps"]
+__all__ = ["ARM_FUNCTIONS", "forward", "ik_arguments", "ik_chain", "ik_steps"]
 
 ARM_FUNCTIONS = np.array(
     [
@@ -299,3 +301,113 @@ def ik_steps(
             v = min(v, upper[j])
             out[j] = max(v, lower[j])
         start[:] = out
+
+
+@njit(cache=True, nogil=True)
+def ik_chain(
+    iterations: int,
+    fn: np.ndarray,
+    model: int,
+    data: int,
+    site_id: int,
+    q: np.ndarray,
+    tpos: np.ndarray,
+    tquat: np.ndarray,
+    inv_limit: np.ndarray,
+    inv_scale: float,
+    lam2: float,
+    kpost: float,
+    qpos: np.ndarray,
+    qadr: np.ndarray,
+    dadr: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
+    root: np.ndarray,
+    root_quat_inv: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    posture: np.ndarray,
+    jacp: np.ndarray,
+    jacr: np.ndarray,
+    jac: np.ndarray,
+    err: np.ndarray,
+    pose: np.ndarray,
+    work: np.ndarray,
+    out: np.ndarray,
+) -> None:
+    """:func:`ik_steps` toward each row of (``tpos``, ``tquat``), row ``i`` from row ``i - 1``.
+
+    Row ``-1`` is ``q``; ``out`` is (r, n). The same as calling :func:`ik_steps` row by row.
+    """
+    for i in range(tpos.shape[0]):
+        ik_steps(
+            iterations,
+            fn,
+            model,
+            data,
+            site_id,
+            q if i == 0 else out[i - 1],
+            tpos[i],
+            tquat[i],
+            inv_limit,
+            inv_scale,
+            lam2,
+            kpost,
+            qpos,
+            qadr,
+            dadr,
+            site_xpos,
+            site_xmat,
+            root,
+            root_quat_inv,
+            lower,
+            upper,
+            posture,
+            jacp,
+            jacr,
+            jac,
+            err,
+            pose,
+            work,
+            out[i],
+        )
+
+
+def ik_arguments(
+    arm: Any, inv_limit: np.ndarray | None, inv_scale: float, lam2: float, kpost: float
+) -> tuple[tuple[Any, ...], tuple[np.ndarray, ...]]:
+    """:func:`ik_steps`' arguments for an :class:`~edgecut.robot.arm.ArmModel` ``arm``.
+
+    Returns ``(head, fixed)``: the call is ``ik_steps(iterations, *head[:4], q, tpos,
+    tquat, *head[4:], *fixed, out)`` (and :func:`ik_chain`'s the same).
+    """
+    model, data = arm._addresses
+    head = (
+        ARM_FUNCTIONS,
+        model,
+        data,
+        arm._site_id,
+        arm._no_limit if inv_limit is None else inv_limit,
+        inv_scale,
+        lam2,
+        kpost,
+    )
+    fixed = (
+        arm._qpos,
+        arm._qadr,
+        arm._dadr,
+        arm._site_xpos,
+        arm._site_xmat,
+        arm._root4,
+        arm._root_quat_inv,
+        arm._lower,
+        arm._upper,
+        arm._posture,
+        arm._jacp,
+        arm._jacr,
+        arm._jac,
+        arm._err,
+        arm._kpose,
+        arm._kwork,
+    )
+    return head, fixed
