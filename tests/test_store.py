@@ -642,7 +642,9 @@ def test_a_robot_bag_imports_with_the_equal_time_snapshots(tmp_path: Path) -> No
     store = TrialStore(tmp_path / "s")
     store.write(0, rec)
     assert_same(store.read(0), rec)
-    (only,) = import_rosbag(tmp_path / "robot", joint_names=["r_gripper_joint", "torso_lift_joint"])
+    (only,) = import_rosbag(
+        tmp_path / "robot", joint_names=["r_gripper_joint", "torso_lift_joint"], label="peel"
+    )
     assert np.array_equal(only.effort, effort[:, [-1, 0]])
 
 
@@ -720,8 +722,8 @@ def test_csv_named_columns(tmp_path: Path) -> None:
     header = ["t", *[f"q_{j}" for j in names], *[f"effort_{j}" for j in names]]
     header += [f"dq_{j}" for j in names]
     rows = [[0.1 * k, *([0.5] * 7), *([float(k)] * 7), *([0.0] * 7)] for k in range(25)]
-    (rec,) = import_csv(write_csv(tmp_path / "n.csv", header, rows))
-    assert rec.effort[:, 0].tolist() == list(map(float, range(25))) and rec.label == ""
+    (rec,) = import_csv(write_csv(tmp_path / "n.csv", header, rows), label="pulp")
+    assert rec.effort[:, 0].tolist() == list(map(float, range(25))) and rec.label == "pulp"
     assert np.array_equal(rec.dq, np.zeros((25, 7)))
 
 

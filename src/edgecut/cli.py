@@ -1,22 +1,26 @@
 """The ``edgecut`` command: a thin wrapper over the library.
 
-Every command's errors are one clear line on stderr (exit code 2 for bad input, 1 for a
-failure); ``--debug`` shows the traceback instead.
+Every command checks its arguments before any work (:mod:`edgecut._cli`); every
+error a user can cause is one line on stderr, ``edgecut: error: ...``, naming the flag or
+file, what was expected and what came (``--debug``, before the command, shows the
+traceback); warnings are one line each. ``train``, ``evaluate``, ``export``, ``report`` and
+``info`` never create or change anything at their input paths. docs/errors.md lists the
+bad inputs tried. Exit codes: 0 success; 1 a run that started failed (trials diverged,
+the disk filled up); 2 bad input (an argument or file refused, typer's usage errors);
+130 interrupted (Ctrl-C: ``collect`` and ``reproduce`` say how to resume).
 """
 
 from __future__ import annotations
 
 import csv
 import time
-from collections.abc import Callable
-from functools import wraps
 from pathlib import Path
-from typing import Any, TypeVar
+from typing import Any
 
 import typer
 
+from edgecut import _cli as chk
 from edgecut._version import __version__
-from edgecut.exceptions import EdgecutError
 
 app = typer.Typer(
     name="edgecut",
@@ -30,8 +34,8 @@ app = typer.Typer(
     pretty_exceptions_enable=False,
 )
 
-_STATE = {"debug": False}
-F = TypeVar("F", bound=Callable[..., Any])
+_STATE = chk.STATE
+_clean_errors = chk.clean_errors
 
 
 def _version_callback(value: bool) -> None:
@@ -51,26 +55,14 @@ def _root(
     _STATE["debug"] = debug
 
 
-def _clean_errors(fn: F) -> F:
-    @wraps(fn)
-    def wrapper(*args: Any, **kwargs: Any) -> Any:
-        try:
-            return fn(*args, **kwargs)
-        except (EdgecutError, FileNotFoundError, PermissionError, ValueError) as exc:
-            if _STATE["debug"]:
-                raise
-            typer.echo(f"edgecut: error: {exc}", err=True)
-            raise typer.Exit(2) from None
-
-    return wrapper  # type: ignore[return-value]
-
-
 def _scenario(config: Path | None, seed: int | None = None) -> Any:
     from edgecut.config import default_config_path, load_scenario
     from edgecut.control import check_scenario_controller
 
-    scenario = load_scenario(config)
-    check_scenario_controller(scenario, repr(str(config or default_config_path())))
+    path = default_config_path() if config is None else chk.input_file(config, "--config")
+    with chk.about(path, "--config"):
+        scenario = load_scenario(path)
+    check_scenario_controller(scenario, repr(str(path)))
     if seed is not None:
         scenario = scenario.model_copy(update={"seed": seed})
     return scenario
@@ -85,7 +77,7 @@ _CONTROLLER_NAMES = (
 """The names of edgecut.control.CONTROLLERS for --help, without importing the registry at
 startup (tests/test_protocol.py checks the two agree)."""
 
-SEED = typer.Option(None, "--seed", help="Campaign seed (default: the scenario's).")
+SEED = typer.Option(None, "--seed", min=0, help="Campaign seed (default: the scenario's).")
 WORKERS = typer.Option(1, "--workers", "-j", min=1, help="Local worker processes.")
 
 
@@ -130,6 +122,7 @@ def reproduce(
     """
     from edgecut._workers import start_local_workers
 
+    chk.check_reproduce(out, resume, config, ablation, paired)
     if scheduler is None:  # the workers import while this process does
         start_local_workers(workers)
     from rich.console import Console
@@ -137,25 +130,33 @@ def reproduce(
     from edgecut.protocol import PAPER_SIZES, QUICK_SIZES
     from edgecut.protocol import reproduce as run
 
+    chk.check_controller(controller, allow_none=True)
     console = Console(stderr=True)
     scenario = _scenario(config, seed)
-    result = run(
-        scenario,
-        out=out,
-        workers=workers,
-        scheduler=scheduler,
-        sizes=QUICK_SIZES if quick else PAPER_SIZES,
-        paired=paired,
-        improved=controller,
-        ablation=ablation,
-        resume=resume,
-        progress=True,
-        log=lambda msg: console.print(f"[bold]edgecut[/bold] {msg}"),
-    )
+    client = None if scheduler is None else chk.connect_scheduler(scheduler)
+    try:
+        with chk.resumable(out / "store"):
+            result = run(
+                scenario,
+                out=out,
+                workers=workers,
+                scheduler=client,
+                sizes=QUICK_SIZES if quick else PAPER_SIZES,
+                paired=paired,
+                improved=controller,
+                ablation=ablation,
+                resume=resume,
+                progress=True,
+                log=lambda msg: console.print(f"[bold]edgecut[/bold] {msg}"),
+            )
+    finally:
+        if client is not None:
+            client.close()
     from edgecut.report import print_tables, write_reproduce_report
 
     t0 = time.perf_counter()
-    write_reproduce_report(result, render=render, workers=1 if scheduler else workers)
+    with chk.on_interrupt(f"'edgecut report {out}' writes the report"):
+        write_reproduce_report(result, render=render, workers=1 if scheduler else workers)
     console.print(
         f"[bold]edgecut[/bold] report written to {out / 'report.html'} "
         f"({time.perf_counter() - t0:.1f} s)"
@@ -169,7 +170,7 @@ def reproduce(
 def demo(
     config: Path | None = CONFIG,
     out: Path = typer.Option(Path("demo.csv"), "--out", "-o", help="CSV to write."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the hand's tremor."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the hand's tremor."),
 ) -> None:
     """Record the scripted kinesthetic demonstration as a CSV of t, x, y, z, qw, qx, qy, qz.
 
@@ -179,9 +180,10 @@ def demo(
     from edgecut.sim import CuttingEnv
     from edgecut.sim.demonstrator import CSV_COLUMNS
 
+    chk.output_file(out, "--out")
     env = CuttingEnv(_scenario(config))
     d = env.demonstration(seed)
-    with out.open("w", newline="") as fh:
+    with chk.about(out, "--out"), out.open("w", newline="") as fh:
         w = csv.writer(fh)
         w.writerow(CSV_COLUMNS)
         for t, pose in zip(d.t, d.poses, strict=True):
@@ -204,10 +206,14 @@ def fit_dmp(
     from edgecut.dmp import CartesianDMP
     from edgecut.sim.demonstrator import load_demonstration_csv
 
+    chk.input_file(demo_csv, "DEMO_CSV")
+    chk.output_file(out, "--out")
     nominal = _scenario(config).nominal
-    d = load_demonstration_csv(demo_csv)
-    dmp = CartesianDMP(**nominal.model_dump()).fit(d.t, d.poses)
-    dmp.save(out)
+    with chk.about(demo_csv, "DEMO_CSV"):
+        d = load_demonstration_csv(demo_csv)
+        dmp = CartesianDMP(**nominal.model_dump()).fit(d.t, d.poses)
+    with chk.about(out, "--out"):
+        dmp.save(out)
     typer.echo(f"fitted a {nominal.n_basis}-basis DMP over {dmp.tau_:.2f} s; wrote {out}")
 
 
@@ -220,7 +226,8 @@ def _spec(config: Path | None, dmp: Path | None, seed: int | None, **kw: Any) ->
         scenario = scenario.model_copy(update={"on_failure": "continue"})
     if dmp is None:
         return TrialSpec.from_scenario(scenario, **kw)
-    return TrialSpec(scenario, CartesianDMP.load(dmp).to_dict(), **kw)
+    with chk.about(dmp, "--dmp"):
+        return TrialSpec(scenario, CartesianDMP.load(dmp).to_dict(), **kw)
 
 
 @app.command()
@@ -243,20 +250,21 @@ def collect(
 
     from edgecut.campaign import run_campaign
 
+    chk.check_collect_store(out, n, resume)
+    if dmp is not None:
+        chk.input_file(dmp, "--dmp")
     spec = _spec(config, dmp, seed, continue_after_failure=True)
-    recs = run_campaign(spec, n, store=out, workers=workers, resume=resume)
+    with chk.resumable(out):
+        recs = run_campaign(spec, n, store=out, workers=workers, resume=resume)
     typer.echo(f"{out}: {dict(Counter(r.outcome for r in recs))}")
 
 
 def _dataset(store: Path) -> Any:
     from edgecut.medium import SnapshotDataset
-    from edgecut.store import TrialStore
 
-    ts = TrialStore(store)
-    recs = list(ts.records())
-    if not recs:
-        raise EdgecutError(f"store {str(store)!r} holds no readable trials")
-    return SnapshotDataset.from_records(recs)
+    ts = chk.input_store(store, "STORE")  # read-only: never creates or changes a file
+    with chk.about(store, "STORE"):
+        return SnapshotDataset.from_records(chk.read_trials(ts, "STORE"))
 
 
 @app.command()
@@ -274,9 +282,15 @@ def train(
     """
     from edgecut.medium import MediumClassifier
 
+    chk.check_feature_map(feature_map)
+    if not 0.0 < c < float("inf"):
+        raise chk.CliError(f"--C must be a finite number > 0 (C = 1 / lambda); got {c}")
+    chk.output_file(out, "--out")
     ds = _dataset(store)
-    clf = MediumClassifier(feature_map=feature_map, C=c).fit_dataset(ds)
-    clf.save(out)
+    with chk.about(store, "STORE"):
+        clf = MediumClassifier(feature_map=feature_map, C=c).fit_dataset(ds)
+    with chk.about(out, "--out"):
+        clf.save(out)
     typer.echo(f"trained on {ds.n_trials} trials; wrote {out}")
 
 
@@ -284,9 +298,11 @@ def train(
 @_clean_errors
 def evaluate(
     store: Path = typer.Argument(..., help="Trial store."),
-    n_test: int | None = typer.Option(None, "--n-test", help="Held-out trials (default 21/111)."),
+    n_test: int | None = typer.Option(
+        None, "--n-test", min=1, help="Held-out trials (default 21/111)."
+    ),
     folds: int = typer.Option(10, "--folds", min=2, help="Cross-validation folds."),
-    seed: int = typer.Option(0, "--seed", help="Seed of the split."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Seed of the split."),
     feature_map: str = typer.Option("paper", "--feature-map", help="paper, residual or window."),
 ) -> None:
     """The paper's Table I on a store: trial split, grouped CV, held-out test.
@@ -296,9 +312,10 @@ def evaluate(
     """
     from edgecut.medium import paper_protocol
 
-    res = paper_protocol(
-        _dataset(store), n_test=n_test, n_folds=folds, seed=seed, feature_map=feature_map
-    )
+    chk.check_feature_map(feature_map)
+    ds = _dataset(store)
+    with chk.about(store, "STORE"):
+        res = paper_protocol(ds, n_test=n_test, n_folds=folds, seed=seed, feature_map=feature_map)
     typer.echo(res.table_markdown())
 
 
@@ -306,26 +323,30 @@ def evaluate(
 @_clean_errors
 def run(
     config: Path | None = CONFIG,
-    seed: int = typer.Option(0, "--seed", help="Trial seed."),
+    seed: int = typer.Option(0, "--seed", min=0, help="Trial seed."),
     dmp: Path | None = typer.Option(None, "--dmp", help="DMP JSON (default: fit the demo)."),
     classifier: Path | None = typer.Option(
         None, "--classifier", help="Model JSON: run closed loop with --controller."
     ),
-    controller: str = typer.Option(
-        "paper",
+    controller: str | None = typer.Option(
+        None,
         "--controller",
-        help=f"Controller with --classifier: {_CONTROLLER_NAMES}.",
+        help=f"Controller with --classifier (default paper): {_CONTROLLER_NAMES}.",
     ),
     mode: str | None = typer.Option(
         None, "--mode", help="paper (24 segments) or continuous; default: the controller's."
     ),
-    render: Path | None = typer.Option(None, "--render", help="Write a GIF (or PNG) of the trial."),
+    render: Path | None = typer.Option(
+        None, "--render", help="Write a GIF (or a PNG still) of the trial."
+    ),
 ) -> None:
     """Run one trial, open loop or closed loop, and print its outcome.
 
     Example:
         edgecut run --seed 3 --classifier classifier.json --controller servo --render trial.gif
     """
+    inputs = {"--config": config, "--dmp": dmp, "--classifier": classifier}
+    chk.check_run(controller, classifier, mode, render, inputs)
     from edgecut.control import controller_spec, make_controller, scenario_radial
     from edgecut.dmp import CartesianDMP
     from edgecut.medium import MediumClassifier
@@ -333,30 +354,31 @@ def run(
     from edgecut.trial import run_trial
 
     scenario = _scenario(config)
+    cspec = controller_spec(controller or "paper")
+    ctl = None
+    if classifier is not None:
+        with chk.about(classifier, "--classifier"):
+            ctl = make_controller(
+                cspec.name,
+                MediumClassifier.load(classifier).to_dict(),
+                (-scenario_radial(scenario)).tolist(),
+                control_dt=scenario.physics.control_dt,
+                center=list(scenario.fruit.center),
+            )
     env = CuttingEnv(scenario)
     spec = _spec(config, dmp, None)
     nominal = CartesianDMP.from_dict(spec.dmp_dict)
-    ctl = None
-    cspec = controller_spec(controller)
-    if classifier is not None:
-        model = MediumClassifier.load(classifier)
-        ctl = make_controller(
-            controller,
-            model.to_dict(),
-            (-scenario_radial(scenario)).tolist(),
-            control_dt=scenario.physics.control_dt,
-            center=list(scenario.fruit.center),
-        )
     rec = run_trial(env, nominal, ctl, seed=seed, mode=mode or cspec.mode)  # type: ignore[arg-type]
     typer.echo(f"seed {seed}: {rec.outcome} at {rec.outcome_time:.2f} s: {rec.reason}")
     if render is not None:
         from edgecut.sim.render import render_still, render_trial
 
         assert env.fruit is not None
-        if render.suffix.lower() == ".gif":
-            render_trial(env.fruit, rec, render)
-        else:
-            render_still(env.fruit, rec.q[-1], render)
+        with chk.about(render, "--render"):
+            if render.suffix.lower() == ".gif":
+                render_trial(env.fruit, rec, render)
+            else:
+                render_still(env.fruit, rec.q[-1], render)
         typer.echo(f"wrote {render}")
 
 
@@ -371,28 +393,17 @@ def report(
     Example:
         edgecut report out
     """
-    import json
-
-    from edgecut.config import scenario_from_dict
-    from edgecut.medium import MediumClassifier, SnapshotDataset
+    from edgecut.medium import SnapshotDataset
     from edgecut.report import write_report
-    from edgecut.store import TrialStore
 
-    results_path = out / "results.json"
-    if not results_path.is_file():
-        raise EdgecutError(f"{str(results_path)!r} does not exist: run 'edgecut reproduce' first")
-    results = json.loads(results_path.read_text())
-    records = {
-        p.name: list(TrialStore(p).records())
-        for p in sorted((out / "store").iterdir())
-        if p.is_dir()
-    }
-    scenario = scenario_from_dict(results["config"])
-    clf = MediumClassifier.load(out / "classifier.json")
-    ds = SnapshotDataset.from_records(records["dataset"]) if "dataset" in records else None
-    files = write_report(
-        results, records, out, classifier=clf, dataset=ds, scenario=scenario, render=render
-    )
+    # Reads results.json, classifier.json and store/* (read-only); writes only report.html,
+    # tables.md, figures/ and render/ into OUT, which must exist.
+    results, scenario, clf, records = chk.report_inputs(out)
+    ds = SnapshotDataset.from_records(records["dataset"]) if records.get("dataset") else None
+    with chk.about(out / "results.json", "OUT", (KeyError, TypeError)):
+        files = write_report(
+            results, records, out, classifier=clf, dataset=ds, scenario=scenario, render=render
+        )
     typer.echo(f"wrote {files.html}")
 
 
@@ -408,9 +419,11 @@ def export_cmd(
     Example:
         edgecut export store trials.mcap
     """
-    from edgecut.store import TrialStore, export_rosbag
+    from edgecut.store import export_rosbag
 
-    export_rosbag(TrialStore(store), path, fmt=fmt)  # type: ignore[arg-type]
+    ts = chk.export_store(store, path, fmt)  # read-only: never creates or changes a file
+    with chk.about(path, "PATH", (OSError,)):
+        export_rosbag(ts, path, fmt=fmt)  # type: ignore[arg-type]
     typer.echo(f"wrote {path}")
 
 
@@ -420,26 +433,37 @@ def import_cmd(
     path: Path = typer.Argument(..., help="rosbag2 folder, .mcap, .db3 or .csv recording."),
     store: Path = typer.Argument(..., help="Trial store to add the trials to."),
     label: str | None = typer.Option(None, "--label", help="peel or pulp, if not in the data."),
+    allow_duplicate: bool = typer.Option(
+        False, "--allow-duplicate", help="Import a recording the store already holds."
+    ),
 ) -> None:
     """Import real-robot recordings (rosbag2 / MCAP JointState, or CSV) as trials.
+
+    Everything is checked before STORE is created or changed: --label, every value
+    (finite, time strictly increasing), every trial's label (the data's, else --label;
+    the two must agree), the joint count, and duplicates of stored trials (same t, q, dq,
+    efforts and label; refused unless --allow-duplicate). Imported trials get seeds
+    unique in the store: a recording's own seed if free, else its store index (or the
+    next free number above it).
 
     Example:
         edgecut import run1.mcap store --label pulp
     """
-    from edgecut.store import TrialStore, import_csv, import_rosbag
+    from edgecut.exceptions import InvalidValueError
+    from edgecut.store import add_recordings, import_csv, import_rosbag
 
+    if label is not None and label not in ("peel", "pulp"):
+        raise InvalidValueError(f"--label must be 'peel' or 'pulp'; got {label!r}")
     if path.suffix.lower() == ".csv":
-        recs = import_csv(path)
+        recs = import_csv(path, label=label)
     else:
         recs = import_rosbag(path, label=label)
-    ts = TrialStore(store)
-    start = max(ts.indices(), default=-1) + 1
-    for i, rec in enumerate(recs):
-        ts.write(start + i, rec)
-    typer.echo(f"imported {len(recs)} trial(s) into {store}")
+    written = add_recordings(store, recs, source=path, allow_duplicate=allow_duplicate)
+    typer.echo(f"imported {len(recs)} trial(s) into {store} (trials {written[0]}..{written[-1]})")
 
 
 @app.command()
+@_clean_errors
 def info() -> None:
     """Print the installed versions of edgecut and its physics and learning dependencies.
 

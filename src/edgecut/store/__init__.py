@@ -32,12 +32,21 @@ The submodules: :mod:`~edgecut.store.trials` (:class:`TrialStore`),
 (the LeRobot v3 paths, episodes, tasks and features), :mod:`~edgecut.store.atomic`
 (crash-safe writes), :mod:`~edgecut.store.errors`, :mod:`~edgecut.store.snapshots`
 (snapshots of imported recordings), :mod:`~edgecut.store.rosbag_export`,
-:mod:`~edgecut.store.rosbag_import` and :mod:`~edgecut.store.csv_import`.
+:mod:`~edgecut.store.rosbag_import`, :mod:`~edgecut.store.csv_import` and
+:mod:`~edgecut.store.dedupe` (duplicates, labels and seeds of imported recordings).
 """
 
 from __future__ import annotations
 
 from edgecut.store.csv_import import import_csv
+from edgecut.store.dedupe import IMPORT_LABELS as IMPORT_LABELS
+from edgecut.store.dedupe import (
+    Duplicate,
+    add_recordings,
+    assign_seeds,
+    find_duplicates,
+    recording_hash,
+)
 from edgecut.store.episodes import EpisodeInfo, StoreSummary
 from edgecut.store.errors import (
     CorruptTrialError,
@@ -70,6 +79,7 @@ from edgecut.store.trials import TrialStore
 __all__ = [
     "CorruptTrialError",
     "CorruptTrialWarning",
+    "Duplicate",
     "EpisodeInfo",
     "ImportFormatError",
     "StoreError",
@@ -79,8 +89,12 @@ __all__ = [
     "TrialExistsError",
     "TrialNotFoundError",
     "TrialStore",
+    "add_recordings",
+    "assign_seeds",
     "equal_time_snapshot_ticks",
     "export_rosbag",
+    "find_duplicates",
     "import_csv",
     "import_rosbag",
+    "recording_hash",
 ]

@@ -1,4 +1,4 @@
-"""Import of trials from a rosbag2 bag (directory, ``.mcap`` or ``.db3`` file)."""
+"""Import of trials from a rosbag2 bag (directory, ``.mcap`` or ``.db3`` file), validated."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from edgecut.robot.pr2 import PR2_JOINT_NAMES
+from edgecut.store.dedupe import _check_label_argument, _resolve_label
 from edgecut.store.errors import ImportFormatError
 from edgecut.store.records import _float_from_json
 from edgecut.store.rosbag_export import _JOINT_STATE, _STRING, _TOPICS, _typestore
@@ -36,10 +37,16 @@ def import_rosbag(
     messages, whose JSON restores the label, outcome, seed, snapshot ticks and events, and
     its other topics restore ``q_target``, the poses, the offset and the belief. In any
     other bag the whole recording is one trial; what it lacks is NaN, ``label`` and
-    ``outcome`` come from the arguments (default ``""`` and ``"unknown"``), and the
+    ``outcome`` come from the arguments (``outcome`` default ``"unknown"``), and the
     24-snapshot trace samples the efforts at 24 equally spaced times
     (:func:`equal_time_snapshot_ticks`). Times are relative to the trial's first joint
     state (header stamp, or the bag's receive time where the stamp is zero), in s.
+
+    Checked, with the file, topic, message (0-based, on the topic) and joint named: the
+    stamps strictly increase within a trial; every effort of the joints read is finite;
+    a message's positions (and velocities) of those joints are all finite, or all NaN
+    or absent (not recorded: NaN in the trial); every trial is labelled ``"peel"`` or
+    ``"pulp"``, by its metadata or by ``label``, and the two agree.
 
     Args:
         path: The bag.
@@ -47,18 +54,23 @@ def import_rosbag(
             metadata, else the PR2 right arm's if all present, else every joint of the
             first message.
         topic: The JointState topic.
-        label: Label of a trial without ``/edgecut/trial`` metadata.
+        label: ``"peel"`` or ``"pulp"``: the label of a trial without ``/edgecut/trial``
+            metadata (a trial whose metadata says otherwise is refused).
         outcome: Outcome of a trial without metadata.
 
     Returns:
-        The trials, in the bag's order.
+        The trials, in the bag's order (a raw recording's seed is -1:
+        :func:`edgecut.store.assign_seeds` gives it a store seed).
 
     Raises:
+        InvalidValueError: If ``label`` is not ``None``, ``"peel"`` or ``"pulp"``.
         ImportFormatError: If the bag has no JointState topic, its messages carry no
-            efforts, or a joint is missing; the file and topic are named.
+            efforts, a joint is missing, a value is not finite, the stamps do not
+            increase, or a trial has no valid label; the file and topic are named.
     """
     from rosbags.rosbag2 import Reader, ReaderError
 
+    _check_label_argument(label)
     src = Path(path)
     ts = _typestore()
     try:
@@ -96,6 +108,7 @@ def import_rosbag(
         use = [c for c in conns if c.topic in wanted]
         segments: list[_Segment] = []
         current = _Segment(None)
+        n_js = 0
         for conn, stamp, raw in reader.messages(connections=use):
             msg = ts.deserialize_cdr(raw, conn.msgtype)
             if conn.topic == _TOPICS["trial"] and conn.msgtype == _STRING:
@@ -113,7 +126,8 @@ def import_rosbag(
                     )
                 current = _Segment(meta)
             elif conn.topic == topic:
-                current.joint_states.append((_stamp_ns(msg, stamp), msg))
+                current.joint_states.append((_stamp_ns(msg, stamp), msg, n_js))
+                n_js += 1
             else:
                 current.extra.setdefault(conn.topic, {})[_stamp_ns(msg, stamp)] = msg
         if current.joint_states:
@@ -122,14 +136,25 @@ def import_rosbag(
         reader.close()
     if not segments:
         raise ImportFormatError(f"bag {str(src)!r}: topic {topic!r} has no messages")
-    return [_segment_record(seg, src, topic, joint_names, label, outcome) for seg in segments]
+    return [
+        _segment_record(
+            seg, src, topic, joint_names, label, outcome, k if len(segments) > 1 else None
+        )
+        for k, seg in enumerate(segments)
+    ]
 
 
 class _Segment:
     def __init__(self, meta: dict[str, Any] | None) -> None:
         self.meta = meta
-        self.joint_states: list[tuple[int, Any]] = []
+        self.joint_states: list[tuple[int, Any, int]] = []  # (stamp ns, message, number)
         self.extra: dict[str, dict[int, Any]] = {}
+
+
+def _seconds(ns: int) -> str:
+    """A stamp in ns as exact decimal seconds."""
+    sign, ns = ("-" if ns < 0 else ""), abs(int(ns))
+    return f"{sign}{ns // 1_000_000_000}.{ns % 1_000_000_000:09d}"
 
 
 def _stamp_ns(msg: Any, receive_ns: int) -> int:
@@ -158,6 +183,58 @@ def _pick_joints(
     return [names.index(j) for j in wanted]
 
 
+def _joint_arrays(
+    seg: _Segment, src: Path, topic: str, wanted: Sequence[str] | None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, list[str]]:
+    """The stamps (ns), q, dq and efforts of a trial's joint states, checked; the joints."""
+    if wanted is None:
+        first = [str(j) for j in seg.joint_states[0][1].name]
+        wanted = PR2_JOINT_NAMES if all(j in first for j in PR2_JOINT_NAMES) else first
+    names = [str(j) for j in wanted]
+    where = f"bag {str(src)!r}, topic {topic!r}"
+    cols_of: dict[tuple[str, ...], list[int]] = {}
+    rows: dict[str, list[np.ndarray]] = {"effort": [], "position": [], "velocity": []}
+    for _, msg, number in seg.joint_states:
+        key = tuple(msg.name)
+        cols = cols_of.get(key)
+        if cols is None:
+            cols = cols_of[key] = _pick_joints(key, names, src, topic)
+        for field, out in rows.items():
+            values = np.asarray(getattr(msg, field), dtype=np.float64)
+            if len(values) != len(key):
+                if field == "effort":
+                    raise ImportFormatError(
+                        f"{where}: JointState message {number} carries {len(values)} efforts "
+                        f"for {len(key)} joints; edgecut needs the joint efforts (record them, "
+                        "e.g. the PR2's /joint_states)"
+                    )
+                out.append(np.full(len(cols), np.nan))  # not recorded
+                continue
+            picked = values[cols]
+            finite = np.isfinite(picked)
+            if not finite.all() and (field == "effort" or not np.isnan(picked).all()):
+                j = int(np.flatnonzero(~finite)[0])
+                raise ImportFormatError(
+                    f"{where}: JointState message {number}, joint {names[j]!r}: {field} "
+                    f"{picked[j]}; expected a finite number"
+                    + ("" if field == "effort" else " (or NaN for every joint: not recorded)")
+                )
+            out.append(picked)
+    stamps = np.array([s for s, _, _ in seg.joint_states], dtype=np.int64)
+    bad = np.flatnonzero(np.diff(stamps) <= 0)
+    if len(bad):
+        k = int(bad[0])
+        (s0, _, m0), (s1, _, m1) = seg.joint_states[k], seg.joint_states[k + 1]
+        raise ImportFormatError(
+            f"{where}: stamps must increase; JointState message {m1} is stamped "
+            f"{_seconds(s1)} s, not after message {m0} at {_seconds(s0)} s"
+        )
+    q, dq, effort = (
+        np.array(rows[f], dtype=np.float64) for f in ("position", "velocity", "effort")
+    )
+    return stamps, q, dq, effort, names
+
+
 def _segment_record(
     seg: _Segment,
     src: Path,
@@ -165,33 +242,18 @@ def _segment_record(
     joint_names: Sequence[str] | None,
     label: str | None,
     outcome: str | None,
+    number: int | None,
 ) -> TrialRecord:
     meta = seg.meta or {}
+    where = f"bag {str(src)!r}" + ("" if number is None else f", trial {number}")
     wanted = joint_names if joint_names is not None else meta.get("joint_names")
-    cols_of: dict[tuple[str, ...], list[int]] = {}
-    n = len(seg.joint_states)
-    stamps = np.array([s for s, _ in seg.joint_states], dtype=np.int64)
-    rows_q, rows_dq, rows_e = [], [], []
-    for k, (_, msg) in enumerate(seg.joint_states):
-        key = tuple(msg.name)
-        cols = cols_of.get(key)
-        if cols is None:
-            cols = cols_of[key] = _pick_joints(key, wanted, src, topic)
-        effort = np.asarray(msg.effort, dtype=np.float64)
-        if len(effort) != len(key):
-            raise ImportFormatError(
-                f"bag {str(src)!r}, topic {topic!r}: JointState message {k} carries "
-                f"{len(effort)} efforts for {len(key)} joints; edgecut needs the joint "
-                "efforts (record them, e.g. the PR2's /joint_states)"
-            )
-        pos = np.asarray(msg.position, dtype=np.float64)
-        vel = np.asarray(msg.velocity, dtype=np.float64)
-        rows_e.append(effort[cols])
-        rows_q.append(pos[cols] if len(pos) == len(key) else np.full(len(cols), np.nan))
-        rows_dq.append(vel[cols] if len(vel) == len(key) else np.full(len(cols), np.nan))
-    effort = np.array(rows_e, dtype=np.float64)
-    nj = effort.shape[1]
-    t = (stamps - stamps[0]).astype(np.float64) * 1e-9 + float(meta.get("t0", 0.0))
+    stamps, q, dq, effort, wanted = _joint_arrays(seg, src, topic, wanted)
+    n, nj = effort.shape
+    t = (stamps - stamps[0]).astype(np.float64) * 1e-9 + _float_from_json(meta.get("t0", 0.0))
+    if not np.isfinite(t).all():
+        raise ImportFormatError(f"{where}: its metadata's t0 {meta.get('t0')!r} is not finite")
+    found = str(meta.get("label", ""))
+    trial_label = _resolve_label(found, label, where, f"its {_TOPICS['trial']} metadata")
 
     def aligned(key: str, width: int, convert: Any) -> np.ndarray:
         msgs = seg.extra.get(_TOPICS[key], {})
@@ -222,8 +284,8 @@ def _segment_record(
         mode=str(meta.get("mode", "recorded")),
         controller=str(meta.get("controller", "recorded")),
         t=t,
-        q=np.array(rows_q, dtype=np.float64),
-        dq=np.array(rows_dq, dtype=np.float64),
+        q=q,
+        dq=dq,
         effort=effort,
         q_target=aligned("joint_command", nj, command),
         nominal=aligned("nominal_pose", 7, pose),
@@ -238,7 +300,7 @@ def _segment_record(
         if "outcome_time" in meta
         else float(t[-1]),
         reason=str(meta.get("reason", f"imported from {src.name}")),
-        label=str(meta.get("label", "" if label is None else label)),
+        label=trial_label,
         truth={},
         events=list(meta.get("events", [])),
         config_hash=str(meta.get("config_hash", "")),

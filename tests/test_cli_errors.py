@@ -1,0 +1,840 @@
+"""Every command refuses bad input with one line on stderr and changes nothing.
+
+One table (:data:`CASES`) of bad inputs, one case each, run through ``edgecut.cli.app``:
+the command must exit non-zero with exactly one line ``edgecut: error: ...`` on stderr
+naming the culprit (the path or the flag), print nothing on stdout, show no traceback, and
+leave every file and folder under the test's paths as it was. docs/errors.md lists the
+cases by id. A couple of real processes, Ctrl-C and the good inputs are tested after it.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import errno
+import hashlib
+import json
+import os
+import shutil
+import signal
+import socket
+import stat
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pytest
+from typer.testing import CliRunner
+
+from edgecut.cli import app
+
+RUNNER = CliRunner()
+Setup = Callable[[Path, Path], None]
+"""Makes a case's inputs: ``setup(tmp, shared)`` (``tmp``: the case's own folder)."""
+
+
+# --------------------------------------------------------------------------------------
+# Shared inputs: a tiny reproduce run (its stores, classifier and results), a demo, a DMP
+# and a bag. Each case may read them; the test checks that none changes.
+# --------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def shared(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    from edgecut.protocol import ProtocolSizes, reproduce
+
+    root = tmp_path_factory.mktemp("shared")
+    sizes = ProtocolSizes(nominal=1, dataset=12, n_test=3, n_folds=3, closed_loop=1)
+    reproduce(out=root / "rep", sizes=sizes, improved="none", progress=False)
+    for args in (
+        ["demo", "--out", str(root / "demo.csv")],
+        ["fit-dmp", str(root / "demo.csv"), "--out", str(root / "dmp.json")],
+        ["export", str(root / "rep" / "store" / "nominal"), str(root / "bag.mcap")],
+    ):
+        result = RUNNER.invoke(app, args)
+        assert result.exit_code == 0, result.output
+    return root
+
+
+def _snapshot(root: Path) -> dict[str, tuple[object, ...]]:
+    """Every path under ``root``: folders with their mtime, files with size, mtime, hash."""
+    out: dict[str, tuple[object, ...]] = {}
+    for path in sorted(root.rglob("*")):
+        st = path.lstat()
+        key = str(path.relative_to(root))
+        if stat.S_ISDIR(st.st_mode):
+            out[key] = ("dir", st.st_mtime_ns)
+        else:
+            digest = hashlib.sha256(path.read_bytes()).hexdigest()
+            out[key] = ("file", st.st_size, st.st_mtime_ns, digest)
+    return out
+
+
+# --------------------------------------------------------------------------------------
+# Setups
+# --------------------------------------------------------------------------------------
+
+
+def _write(name: str, data: str | bytes) -> Setup:
+    def setup(tmp: Path, shared: Path) -> None:
+        path = tmp / name
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if isinstance(data, bytes):
+            path.write_bytes(data)
+        else:
+            path.write_text(data)
+
+    return setup
+
+
+def _mkdir(name: str) -> Setup:
+    return lambda tmp, shared: (tmp / name).mkdir(parents=True)
+
+
+def _copy(src: str, name: str) -> Setup:
+    """Copy ``shared / src`` (a file or a folder) to ``tmp / name``."""
+
+    def setup(tmp: Path, shared: Path) -> None:
+        source = shared / src
+        if source.is_dir():
+            shutil.copytree(source, tmp / name)
+        else:
+            shutil.copy2(source, tmp / name)
+
+    return setup
+
+
+def _truncate_trial(store: str, index: int = 1, keep: int = 2000) -> Setup:
+    """A trial file of ``tmp / store`` cut to its first ``keep`` bytes."""
+
+    def setup(tmp: Path, shared: Path) -> None:
+        path = tmp / store / "data" / "chunk-000" / f"episode_{index:06d}.parquet"
+        path.write_bytes(path.read_bytes()[:keep])
+
+    return setup
+
+
+def _truncate(name: str, keep: int) -> Setup:
+    def setup(tmp: Path, shared: Path) -> None:
+        path = tmp / name
+        path.write_bytes(path.read_bytes()[:keep])
+
+    return setup
+
+
+def _edit_json(name: str, edit: Callable[[dict], object]) -> Setup:
+    """``tmp / name`` rewritten after ``edit`` changed its object in place."""
+
+    def setup(tmp: Path, shared: Path) -> None:
+        path = tmp / name
+        data = json.loads(path.read_text())
+        edit(data)
+        path.write_text(json.dumps(data))
+
+    return setup
+
+
+def _empty_store(name: str) -> Setup:
+    def setup(tmp: Path, shared: Path) -> None:
+        from edgecut.store import TrialStore
+
+        TrialStore(tmp / name)
+
+    return setup
+
+
+def _all(*setups: Setup) -> Setup:
+    def setup(tmp: Path, shared: Path) -> None:
+        for s in setups:
+            s(tmp, shared)
+
+    return setup
+
+
+def _none(tmp: Path, shared: Path) -> None:
+    pass
+
+
+@dataclass(frozen=True)
+class Case:
+    """One bad input.
+
+    Attributes:
+        id: The case's id (docs/errors.md's "test" column).
+        args: The command line; ``{tmp}`` is the case's folder, ``{shared}`` the shared one,
+            ``{store}`` a 12-trial store, ``{clf}`` a classifier, ``{dmp}`` a DMP JSON,
+            ``{demo}`` a demonstration CSV, ``{bag}`` a one-trial MCAP bag, ``{port}`` a
+            closed TCP port.
+        culprit: Text the error line must contain (the same placeholders).
+        setup: Makes the case's own inputs in ``{tmp}``.
+        usage: A usage error of typer's own (exit 2, a usage block naming the flag).
+        read_only: A folder under ``{tmp}`` made read-only (skipped where that has no
+            effect, as for root).
+        scheduler_timeout: Dask's connect timeout for the case.
+    """
+
+    id: str
+    args: tuple[str, ...]
+    culprit: str
+    setup: Setup = _none
+    usage: bool = False
+    read_only: str | None = None
+    scheduler_timeout: str | None = field(default=None)
+
+
+def case(id: str, args: str, culprit: str, setup: Setup = _none, **kw: object) -> Case:
+    return Case(id, tuple(args.split()), culprit, setup, **kw)  # type: ignore[arg-type]
+
+
+NOT_TOML = _write("bad.toml", "this is = not [toml\n")
+UNKNOWN_KEY_TOML = _write("typo.toml", 'extends = "paper.toml"\nradius_typo = 3\n')
+BAD_CONTROLLER_TOML = _write("ctl.toml", 'extends = "paper.toml"\n[control]\ncontroller = "x"\n')
+AFILE = _write("afile", "not a folder\n")
+ADIR = _mkdir("adir")
+JUNK = _write("junk/notes.txt", "not a store\n")
+CLF = _copy("rep/classifier.json", "clf.json")
+REP = _copy("rep", "rep")
+STORE = _copy("rep/store/dataset", "store")
+HEADER = "t,x,y,z,qw,qx,qy,qz\n"
+
+CASES = [
+    # ---------------------------------------------------------------- demo
+    case("demo-out-is-a-folder", "demo --out {tmp}/adir", "{tmp}/adir", ADIR),
+    case("demo-out-parent-is-a-file", "demo --out {tmp}/afile/demo.csv", "{tmp}/afile", AFILE),
+    case("demo-out-folder-missing", "demo --out {tmp}/nodir/demo.csv", "{tmp}/nodir"),
+    case("demo-config-missing", "demo --config {tmp}/missing.toml", "{tmp}/missing.toml"),
+    case("demo-config-not-toml", "demo --config {tmp}/bad.toml", "{tmp}/bad.toml", NOT_TOML),
+    case("demo-config-is-a-folder", "demo --config {tmp}/adir", "{tmp}/adir", ADIR),
+    case("demo-seed-negative", "demo --seed -1", "--seed", usage=True),
+    case(
+        "demo-out-read-only-folder",
+        "demo --out {tmp}/ro/demo.csv",
+        "{tmp}/ro",
+        _mkdir("ro"),
+        read_only="ro",
+    ),
+    # ---------------------------------------------------------------- fit-dmp
+    case("fit-dmp-csv-missing", "fit-dmp {tmp}/missing.csv", "{tmp}/missing.csv"),
+    case("fit-dmp-csv-empty", "fit-dmp {tmp}/e.csv", "{tmp}/e.csv", _write("e.csv", "")),
+    case("fit-dmp-csv-is-a-folder", "fit-dmp {tmp}/adir", "{tmp}/adir", ADIR),
+    case(
+        "fit-dmp-csv-wrong-columns",
+        "fit-dmp {tmp}/w.csv",
+        "{tmp}/w.csv",
+        _write("w.csv", "a,b\n1,2\n"),
+    ),
+    case(
+        "fit-dmp-csv-not-numbers",
+        "fit-dmp {tmp}/n.csv",
+        "{tmp}/n.csv",
+        _write("n.csv", HEADER + "0,1,2,3,1,0,0,0\nfoo,1,2,3,1,0,0,0\n"),
+    ),
+    case(
+        "fit-dmp-csv-not-utf8",
+        "fit-dmp {tmp}/b.csv",
+        "{tmp}/b.csv",
+        _write("b.csv", b"\xff\xfe\x00t,x\n"),
+    ),
+    case("fit-dmp-out-is-a-folder", "fit-dmp {demo} --out {tmp}/adir", "{tmp}/adir", ADIR),
+    # ---------------------------------------------------------------- collect
+    case("collect-out-is-a-file", "collect --trials 1 --out {tmp}/afile", "{tmp}/afile", AFILE),
+    case(
+        "collect-out-parent-is-a-file",
+        "collect --trials 1 --out {tmp}/afile/store",
+        "{tmp}/afile",
+        AFILE,
+    ),
+    case("collect-out-not-a-store", "collect --trials 1 --out {tmp}/junk", "{tmp}/junk", JUNK),
+    case(
+        "collect-store-full-without-resume",
+        "collect --trials 3 --out {store}",
+        "--resume",
+    ),
+    case(
+        "collect-store-of-another-campaign",
+        "collect --trials 3 --seed 5 --resume --out {store}",
+        "{store}",
+    ),
+    case(
+        "collect-dmp-missing",
+        "collect --trials 1 --out {tmp}/s --dmp {tmp}/missing.json",
+        "{tmp}/missing.json",
+    ),
+    case(
+        "collect-dmp-truncated",
+        "collect --trials 1 --out {tmp}/s --dmp {tmp}/dmp.json",
+        "{tmp}/dmp.json",
+        _all(_copy("dmp.json", "dmp.json"), _truncate("dmp.json", 40)),
+    ),
+    case(
+        "collect-dmp-is-a-classifier",
+        "collect --trials 1 --out {tmp}/s --dmp {tmp}/clf.json",
+        "{tmp}/clf.json",
+        CLF,
+    ),
+    case(
+        "collect-config-unknown-key",
+        "collect --trials 1 --out {tmp}/s --config {tmp}/typo.toml",
+        "radius_typo",
+        UNKNOWN_KEY_TOML,
+    ),
+    case(
+        "collect-config-unknown-controller",
+        "collect --trials 1 --out {tmp}/s --config {tmp}/ctl.toml",
+        "{tmp}/ctl.toml",
+        BAD_CONTROLLER_TOML,
+    ),
+    case("collect-trials-zero", "collect --trials 0 --out {tmp}/s", "--trials", usage=True),
+    case("collect-workers-zero", "collect --workers 0 --out {tmp}/s", "--workers", usage=True),
+    case("collect-seed-negative", "collect --seed -1 --out {tmp}/s", "--seed", usage=True),
+    case(
+        "collect-out-read-only-folder",
+        "collect --trials 1 --out {tmp}/ro/store",
+        "{tmp}/ro",
+        _mkdir("ro"),
+        read_only="ro",
+    ),
+    # ---------------------------------------------------------------- train
+    case("train-store-mistyped", "train {tmp}/stroe", "{tmp}/stroe"),
+    case("train-store-is-a-file", "train {tmp}/afile", "{tmp}/afile", AFILE),
+    case("train-store-empty-folder", "train {tmp}/adir", "{tmp}/adir", ADIR),
+    case("train-store-not-a-store", "train {tmp}/junk", "{tmp}/junk", JUNK),
+    case("train-store-without-trials", "train {tmp}/e", "{tmp}/e", _empty_store("e")),
+    case(
+        "train-store-truncated-trial",
+        "train {tmp}/store --out {tmp}/c.json",
+        "episode_000001.parquet",
+        _all(STORE, _truncate_trial("store")),
+    ),
+    case(
+        "train-store-bad-metadata",
+        "train {tmp}/store --out {tmp}/c.json",
+        "edgecut.json",
+        _all(STORE, _write("store/meta/edgecut.json", "{")),
+    ),
+    case("train-feature-map-unknown", "train {store} --feature-map foo", "--feature-map"),
+    case("train-C-zero", "train {store} --C 0", "--C"),
+    case("train-C-not-a-number", "train {store} --C nan", "--C"),
+    case("train-out-is-a-folder", "train {store} --out {tmp}/adir", "{tmp}/adir", ADIR),
+    case(
+        "train-out-parent-is-a-file",
+        "train {store} --out {tmp}/afile/c.json",
+        "{tmp}/afile",
+        AFILE,
+    ),
+    # ---------------------------------------------------------------- evaluate
+    case("evaluate-store-mistyped", "evaluate {tmp}/stroe", "{tmp}/stroe"),
+    case("evaluate-store-without-trials", "evaluate {tmp}/e", "{tmp}/e", _empty_store("e")),
+    case(
+        "evaluate-store-truncated-trial",
+        "evaluate {tmp}/store",
+        "episode_000001.parquet",
+        _all(STORE, _truncate_trial("store")),
+    ),
+    case("evaluate-feature-map-unknown", "evaluate {store} --feature-map foo", "--feature-map"),
+    case("evaluate-folds-one", "evaluate {store} --folds 1", "--folds", usage=True),
+    case("evaluate-n-test-zero", "evaluate {store} --n-test 0", "--n-test", usage=True),
+    case("evaluate-too-few-trials", "evaluate {store} --folds 12", "{store}"),
+    # ---------------------------------------------------------------- run
+    case("run-render-wrong-suffix", "run --render {tmp}/trial.mp4", "--render"),
+    case(
+        "run-render-folder-missing", "run --render {tmp}/nodir/trial.gif", "{tmp}/nodir/trial.gif"
+    ),
+    case("run-controller-without-classifier", "run --controller servo", "--classifier"),
+    case("run-controller-unknown", "run --classifier {clf} --controller sevro", "--controller"),
+    case("run-mode-unknown", "run --mode fast", "--mode"),
+    case("run-classifier-missing", "run --classifier {tmp}/missing.json", "{tmp}/missing.json"),
+    case(
+        "run-classifier-empty",
+        "run --classifier {tmp}/e.json",
+        "{tmp}/e.json",
+        _write("e.json", ""),
+    ),
+    case(
+        "run-classifier-truncated",
+        "run --classifier {tmp}/clf.json",
+        "{tmp}/clf.json",
+        _all(CLF, _truncate("clf.json", 300)),
+    ),
+    case(
+        "run-classifier-missing-key",
+        "run --classifier {tmp}/clf.json",
+        "{tmp}/clf.json",
+        _all(CLF, _edit_json("clf.json", lambda d: d.pop("coef"))),
+    ),
+    case(
+        "run-classifier-is-a-dmp",
+        "run --classifier {tmp}/dmp.json",
+        "{tmp}/dmp.json",
+        _copy("dmp.json", "dmp.json"),
+    ),
+    case(
+        "run-classifier-json-list",
+        "run --classifier {tmp}/l.json",
+        "{tmp}/l.json",
+        _write("l.json", "[1, 2]"),
+    ),
+    case("run-dmp-is-a-folder", "run --dmp {tmp}/adir", "{tmp}/adir", ADIR),
+    case(
+        "run-dmp-missing-key",
+        "run --dmp {tmp}/dmp.json",
+        "{tmp}/dmp.json",
+        _all(_copy("dmp.json", "dmp.json"), _edit_json("dmp.json", lambda d: d.pop("state"))),
+    ),
+    case(
+        "run-config-not-utf8",
+        "run --config {tmp}/b.toml",
+        "{tmp}/b.toml",
+        _write("b.toml", b"\xff\xfe\x00"),
+    ),
+    case("run-seed-negative", "run --seed -3", "--seed", usage=True),
+    # ---------------------------------------------------------------- reproduce
+    case("reproduce-out-is-a-file", "reproduce --quick --out {tmp}/afile", "{tmp}/afile", AFILE),
+    case(
+        "reproduce-out-parent-is-a-file",
+        "reproduce --quick --out {tmp}/afile/out",
+        "{tmp}/afile",
+        AFILE,
+    ),
+    case(
+        "reproduce-out-holds-a-run-without-resume",
+        "reproduce --quick --out {shared}/rep",
+        "--resume",
+    ),
+    case(
+        "reproduce-controller-unknown",
+        "reproduce --quick --out {tmp}/out --controller sevro",
+        "--controller",
+    ),
+    case("reproduce-ablation-without-paired", "reproduce --quick --ablation", "--paired"),
+    case(
+        "reproduce-config-missing",
+        "reproduce --quick --config {tmp}/missing.toml",
+        "{tmp}/missing.toml",
+    ),
+    case(
+        "reproduce-config-not-toml",
+        "reproduce --quick --config {tmp}/bad.toml --out {tmp}/out",
+        "{tmp}/bad.toml",
+        NOT_TOML,
+    ),
+    case(
+        "reproduce-scheduler-malformed",
+        "reproduce --quick --scheduler nonsense --out {tmp}/out",
+        "--scheduler",
+    ),
+    case(
+        "reproduce-scheduler-unreachable",
+        "reproduce --quick --scheduler tcp://127.0.0.1:{port} --out {tmp}/out",
+        "--scheduler",
+        scheduler_timeout="1s",
+    ),
+    case("reproduce-paired-negative", "reproduce --paired -1", "--paired", usage=True),
+    case("reproduce-workers-zero", "reproduce --workers 0", "--workers", usage=True),
+    case(
+        "reproduce-out-read-only-folder",
+        "reproduce --quick --out {tmp}/ro/out",
+        "{tmp}/ro",
+        _mkdir("ro"),
+        read_only="ro",
+    ),
+    # ---------------------------------------------------------------- report
+    case("report-out-missing", "report {tmp}/out --no-render", "{tmp}/out"),
+    case("report-out-is-a-file", "report {tmp}/afile --no-render", "{tmp}/afile", AFILE),
+    case("report-out-no-results", "report {tmp}/adir --no-render", "results.json", ADIR),
+    case(
+        "report-results-truncated",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/results.json",
+        _all(REP, _truncate("rep/results.json", 100)),
+    ),
+    case(
+        "report-results-empty",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/results.json",
+        _all(REP, _write("rep/results.json", "")),
+    ),
+    case(
+        "report-results-missing-config",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/results.json",
+        _all(REP, _edit_json("rep/results.json", lambda d: d.pop("config"))),
+    ),
+    case(
+        "report-results-json-list",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/results.json",
+        _all(REP, _write("rep/results.json", "[]")),
+    ),
+    case(
+        "report-results-bad-config",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/results.json",
+        _all(REP, _edit_json("rep/results.json", lambda d: d["config"].update(bogus=1))),
+    ),
+    case(
+        "report-classifier-missing-key",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/classifier.json",
+        _all(REP, _edit_json("rep/classifier.json", lambda d: d.pop("scaler"))),
+    ),
+    case(
+        "report-classifier-is-a-dmp",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/classifier.json",
+        _all(REP, _copy("dmp.json", "rep/classifier.json")),
+    ),
+    case(
+        "report-classifier-missing",
+        "report {tmp}/rep --no-render",
+        "classifier.json",
+        _all(REP, lambda tmp, shared: (tmp / "rep" / "classifier.json").unlink()),
+    ),
+    case(
+        "report-store-not-a-store",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep/store/dataset",
+        _all(REP, lambda tmp, shared: shutil.rmtree(tmp / "rep" / "store" / "dataset" / "meta")),
+    ),
+    case(
+        "report-store-truncated-trial",
+        "report {tmp}/rep --no-render",
+        "episode_000001.parquet",
+        _all(REP, _truncate_trial("rep/store/dataset")),
+    ),
+    case(
+        "report-out-read-only",
+        "report {tmp}/rep --no-render",
+        "{tmp}/rep",
+        REP,
+        read_only="rep",
+    ),
+    # ---------------------------------------------------------------- export
+    case("export-store-mistyped", "export {tmp}/stroe {tmp}/b.mcap", "{tmp}/stroe"),
+    case("export-store-is-a-file", "export {tmp}/afile {tmp}/b.mcap", "{tmp}/afile", AFILE),
+    case(
+        "export-store-without-trials", "export {tmp}/e {tmp}/b.mcap", "{tmp}/e", _empty_store("e")
+    ),
+    case(
+        "export-store-truncated-trial",
+        "export {tmp}/store {tmp}/b.mcap",
+        "episode_000001.parquet",
+        _all(STORE, _truncate_trial("store")),
+    ),
+    case("export-format-unknown", "export {store} {tmp}/b.bag --format bag", "--format"),
+    case("export-path-exists", "export {store} {tmp}/afile", "{tmp}/afile", AFILE),
+    case(
+        "export-path-parent-is-a-file",
+        "export {store} {tmp}/afile/b.mcap",
+        "{tmp}/afile",
+        AFILE,
+    ),
+    # ---------------------------------------------------------------- import
+    case("import-recording-missing", "import {tmp}/missing.mcap {tmp}/s", "{tmp}/missing.mcap"),
+    case("import-csv-empty", "import {tmp}/e.csv {tmp}/s", "{tmp}/e.csv", _write("e.csv", "")),
+    case("import-folder-not-a-bag", "import {tmp}/adir {tmp}/s", "{tmp}/adir", ADIR),
+    case("import-label-unknown", "import {bag} {tmp}/s --label banana", "--label"),
+    case("import-store-is-a-file", "import {bag} {tmp}/afile", "{tmp}/afile", AFILE),
+    case("import-store-not-a-store", "import {bag} {tmp}/junk", "{tmp}/junk", JUNK),
+    # ---------------------------------------------------------------- info
+    case("info-extra-argument", "info extra", "extra", usage=True),
+]
+
+
+def _closed_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+def _values(tmp: Path, shared: Path) -> dict[str, str]:
+    rep = shared / "rep"
+    return {
+        "tmp": str(tmp),
+        "shared": str(shared),
+        "store": str(rep / "store" / "dataset"),
+        "clf": str(rep / "classifier.json"),
+        "dmp": str(shared / "dmp.json"),
+        "demo": str(shared / "demo.csv"),
+        "bag": str(shared / "bag.mcap"),
+        "port": str(_closed_port()),
+    }
+
+
+@contextlib.contextmanager
+def _scheduler_timeout(timeout: str | None) -> Iterator[None]:
+    if timeout is None:
+        yield
+        return
+    import dask
+
+    with dask.config.set({"distributed.comm.timeouts.connect": timeout}):
+        yield
+
+
+@contextlib.contextmanager
+def _read_only(folder: Path | None) -> Iterator[None]:
+    """``folder`` made read-only by chmod (the case is skipped where that has no effect)."""
+    if folder is None:
+        yield
+        return
+    folder.chmod(0o555)
+    try:
+        if os.access(folder, os.W_OK):
+            pytest.skip("chmod does not make a folder read-only here (running as root)")
+        yield
+    finally:
+        folder.chmod(0o755)
+
+
+def _as_if_read_only(monkeypatch: pytest.MonkeyPatch) -> Callable[[Path | None], Any]:
+    """``folder`` answered as read-only by ``os.access``, as a non-root user would see it.
+
+    The checks ask ``os.access`` before they write; where chmod cannot make a folder
+    read-only (root), this shows that they refuse it, and still that nothing is written.
+    """
+
+    @contextlib.contextmanager
+    def read_only(folder: Path | None) -> Iterator[None]:
+        assert folder is not None
+        real = os.access
+        root = os.path.abspath(folder)
+
+        def access(path: Any, mode: int, *args: Any, **kwargs: Any) -> bool:
+            inside = os.path.abspath(path) == root or os.path.abspath(path).startswith(
+                root + os.sep
+            )
+            if inside and mode & os.W_OK:
+                return False
+            return real(path, mode, *args, **kwargs)
+
+        monkeypatch.setattr(os, "access", access)
+        yield
+
+    return read_only
+
+
+def _run_case(
+    c: Case,
+    shared: Path,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    read_only: Callable[[Path | None], Any] = _read_only,
+) -> None:
+    tmp = tmp_path / "case"
+    tmp.mkdir()
+    c.setup(tmp, shared)
+    values = _values(tmp, shared)
+    args = [a.format(**values) for a in c.args]
+    culprit = c.culprit.format(**values)
+    monkeypatch.chdir(tmp)  # a default output (classifier.json, out/, ...) would land here
+    with read_only(tmp / c.read_only if c.read_only else None):
+        before = (_snapshot(tmp_path), _snapshot(shared))
+        with _scheduler_timeout(c.scheduler_timeout):
+            result = RUNNER.invoke(app, args)
+        after = (_snapshot(tmp_path), _snapshot(shared))
+    assert isinstance(result.exception, SystemExit), result.exception  # no uncaught error
+    assert result.exit_code == 2, result.output
+    assert "Traceback" not in result.output
+    if c.usage:  # typer's own usage error: a usage block naming the flag
+        assert "Usage:" in result.stderr and culprit in result.stderr, result.stderr
+    else:
+        lines = result.stderr.splitlines()
+        assert len(lines) == 1, result.stderr
+        assert lines[0].startswith("edgecut: error: "), lines[0]
+        assert culprit in lines[0], (culprit, lines[0])
+        assert result.stdout == "", "refused before any work"
+    assert after == before, "a file or folder was created or changed"
+
+
+def test_the_table_covers_every_command_and_has_unique_ids() -> None:
+    ids = [c.id for c in CASES]
+    assert len(ids) == len(set(ids)) and len(ids) >= 40
+    commands = {c.args[0] for c in CASES}
+    assert commands >= {
+        "demo", "fit-dmp", "collect", "train", "evaluate", "run", "reproduce", "report",
+        "export", "import", "info",
+    }  # fmt: skip
+
+
+@pytest.mark.parametrize("c", CASES, ids=[c.id for c in CASES])
+def test_bad_input_is_one_line_naming_the_culprit_and_changes_nothing(
+    c: Case, shared: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _run_case(c, shared, tmp_path, monkeypatch)
+
+
+READ_ONLY = [c for c in CASES if c.read_only]
+
+
+@pytest.mark.parametrize("c", READ_ONLY, ids=[c.id for c in READ_ONLY])
+def test_a_folder_os_access_calls_read_only_is_refused_before_any_work(
+    c: Case, shared: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    _run_case(c, shared, tmp_path, monkeypatch, _as_if_read_only(monkeypatch))
+
+
+# --------------------------------------------------------------------------------------
+# Real processes, --debug, Ctrl-C, the error lines, warnings
+# --------------------------------------------------------------------------------------
+
+
+def _edgecut(*args: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "edgecut.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        check=False,
+    )
+
+
+def test_a_real_process_prints_one_line_and_no_traceback(tmp_path: Path) -> None:
+    (tmp_path / "afile").write_text("x\n")
+    for args, culprit in (
+        (["reproduce", "--quick", "--out", "afile"], "'afile' is a file; expected a folder"),
+        (["train", "stroe"], "'stroe' does not exist"),
+    ):
+        done = _edgecut(*args, cwd=tmp_path)
+        assert done.returncode == 2, done.stderr
+        assert "Traceback" not in done.stderr + done.stdout
+        lines = done.stderr.splitlines()
+        assert len(lines) == 1 and lines[0].startswith("edgecut: error: "), done.stderr
+        assert culprit in lines[0]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+
+
+def test_debug_keeps_the_traceback(tmp_path: Path) -> None:
+    from edgecut.exceptions import EdgecutError
+
+    result = RUNNER.invoke(app, ["--debug", "train", str(tmp_path / "stroe")])
+    assert isinstance(result.exception, EdgecutError)
+    assert "stroe" in str(result.exception)
+    assert not (tmp_path / "stroe").exists()
+
+
+def _interrupt(*args: object, **kwargs: object) -> None:
+    raise KeyboardInterrupt
+
+
+def test_ctrl_c_says_what_was_kept_and_how_to_resume(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import edgecut.campaign
+    import edgecut.protocol.paper
+
+    monkeypatch.setattr(edgecut.campaign, "run_campaign", _interrupt)
+    monkeypatch.setattr(edgecut.protocol.paper, "run_campaign", _interrupt)
+    for args, kept in (
+        (["collect", "--trials", "2", "--out", str(tmp_path / "s")], tmp_path / "s"),
+        (
+            ["reproduce", "--quick", "--workers", "1", "--out", str(tmp_path / "o")],
+            tmp_path / "o" / "store",
+        ),
+    ):
+        result = RUNNER.invoke(app, args)
+        assert result.exit_code == 130, result.output
+        assert result.stderr.splitlines()[-1] == (
+            f"edgecut: interrupted; the trials finished so far are in {str(kept)!r}; rerun "
+            "the same command with --resume to run only the missing ones"
+        )
+        assert "Traceback" not in result.output
+
+
+def test_ctrl_c_in_a_real_process_keeps_the_finished_trials(tmp_path: Path) -> None:
+    from edgecut.store import TrialStore
+
+    first = tmp_path / "store" / "data" / "chunk-000" / "episode_000000.parquet"
+    log = tmp_path / "stderr.txt"
+    with log.open("w") as stderr:  # a file, not a pipe nobody reads while the trials run
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "edgecut.cli", "collect", "-n", "500", "--out", "store"],
+            cwd=tmp_path,
+            stdout=subprocess.DEVNULL,
+            stderr=stderr,
+            text=True,
+            start_new_session=True,  # its own process group, as a terminal's Ctrl-C reaches
+        )
+        try:
+            give_up = time.monotonic() + 600.0  # only a guard against a hung process
+            while not first.exists() and proc.poll() is None and time.monotonic() < give_up:
+                time.sleep(0.05)
+            assert first.exists(), f"no trial was stored: {log.read_text()}"
+            os.killpg(proc.pid, signal.SIGINT)
+            proc.wait(timeout=600)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    err = log.read_text()
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err
+    last = err.splitlines()[-1]
+    assert last.startswith("edgecut: interrupted; the trials finished so far"), err
+    assert "--resume" in last
+    assert 1 <= len(TrialStore(tmp_path / "store", mode="r")) < 500
+
+
+def test_the_error_line_names_the_file_and_gives_the_exit_code() -> None:
+    from edgecut._cli import EXIT_BAD_INPUT, EXIT_RUN_FAILED, one_line
+    from edgecut.campaign import CampaignError
+    from edgecut.store import TrialExistsError
+
+    full = OSError(errno.ENOSPC, "No space left on device", "out/results.json")
+    assert one_line(full) == ("No space left on device: 'out/results.json'", EXIT_RUN_FAILED)
+    denied = PermissionError(errno.EACCES, "Permission denied", "a", None, "b")
+    assert one_line(denied) == ("Permission denied: 'a' -> 'b'", EXIT_BAD_INPUT)
+    exists = TrialExistsError("store 's' holds 3 trial(s); pass resume=True to run the rest")
+    assert one_line(exists)[0] == "store 's' holds 3 trial(s); pass --resume to run the rest"
+    assert one_line(CampaignError("2 trials failed", {1: "x"}))[1] == EXIT_RUN_FAILED
+    assert one_line(KeyError("coef")) == ("missing key 'coef'", EXIT_BAD_INPUT)
+    assert one_line(ValueError("two\n  lines")) == ("two lines", EXIT_BAD_INPUT)
+
+
+def test_a_corrupt_trial_is_one_warning_line_and_resume_runs_it_again(tmp_path: Path) -> None:
+    from edgecut.store import TrialStore
+
+    args = ["collect", "--trials", "2", "--out", str(tmp_path / "s")]
+    assert RUNNER.invoke(app, args).exit_code == 0
+    _truncate_trial("s", index=0)(tmp_path, tmp_path)
+    result = RUNNER.invoke(app, [*args, "--resume"])
+    assert result.exit_code == 0, result.output
+    warnings = [line for line in result.stderr.splitlines() if "warning" in line]
+    assert len(warnings) == 1 and warnings[0].startswith("edgecut: warning: "), result.stderr
+    assert "episode_000000.parquet" in warnings[0]
+    store = TrialStore(tmp_path / "s", mode="r")
+    assert store.corrupt == [] and store.indices() == [0, 1]
+
+
+# --------------------------------------------------------------------------------------
+# The good inputs still work, and the read-only commands change nothing they read
+# --------------------------------------------------------------------------------------
+
+
+def test_good_inputs_still_work_and_read_only_commands_change_nothing(
+    shared: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    rep = tmp_path / "rep"
+    shutil.copytree(shared / "rep", rep)
+    inputs = _snapshot(rep)
+    monkeypatch.chdir(tmp_path)
+    store, clf = rep / "store" / "dataset", rep / "classifier.json"
+    for args in (
+        ["train", str(store), "--out", str(tmp_path / "c.json")],
+        ["evaluate", str(store), "--folds", "3", "--n-test", "3"],
+        ["export", str(store), str(tmp_path / "bag")],
+        ["report", str(rep), "--no-render"],
+        ["run", "--seed", "1", "--classifier", str(clf), "--controller", "servo"],
+        ["info"],
+    ):
+        result = RUNNER.invoke(app, args)
+        assert result.exit_code == 0, (args, result.output)
+        assert "edgecut: error" not in result.output
+    after = _snapshot(rep)
+    assert {k: v for k, v in after.items() if k in inputs} == inputs, "an input changed"
+    added = {k.split("/")[0] for k in set(after) - set(inputs)}
+    assert added <= {"report.html", "tables.md", "figures", "render"}
+    assert (tmp_path / "c.json").is_file() and (tmp_path / "bag").is_dir()
