@@ -270,41 +270,68 @@ class CompiledPeriod:
         env = self.env
         if env.fruit is not self.fruit or env.tissue is not self.tissue:
             self._gather()  # the trial's fruit or tissue was replaced since the reset
-        tissue = self.tissue
-        period = self.period
         out = np.empty(kernels.OUT_SIZE)
         kernels.control_period(self.data.time, request, env._noise_row(), out, *self.fixed)
-        out.flags.writeable = False  # the state and the ground truth are views of it
-        self.out = out
-        (
-            max_depth,
-            max_force,
-            margin_sum,
-            margin_n,
-            kind,
-            t_fail,
-            value,
-            finite,
-            clipped,
-            deep,
-            bad,
-        ) = period.tolist()
-        if bad != 0.0:
+        if self.period[10] != 0.0:
             env._noise_i -= 1  # the sample was not taken
             raise InvalidValueError(
                 f"q_target must be finite; got {request.tolist()} (no NaN is ever sent to the arm)"
             )
-        tissue._stepped = True
+        return self._after(out, int(self.period[8] != 0.0))
+
+    def run_block(self, requests: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Control periods toward the rows of ``requests`` (finite, checked by the caller).
+
+        The same periods as :meth:`run` called once per row, in one call of
+        :func:`edgecut.sim.kernels.control_periods`, which stops after the period that
+        finds the trial's first failure or diverges, and at the end of the sensor noise
+        drawn so far. Returns the ``out`` and ``ticks`` rows of the periods run (at least
+        one); the environment's bookkeeping is :meth:`run`'s, done once, and its ground
+        truth (the last period's) is left in ``env.truth``.
+        """
+        env = self.env
+        if env.fruit is not self.fruit or env.tissue is not self.tissue:
+            self._gather()
+        noises = env._noise_rows(len(requests))
+        n = len(noises)
+        outs = np.empty((n, kernels.OUT_SIZE))
+        ticks = np.empty((n, len(kernels.TICK_FIELDS)))
+        r = kernels.control_periods(n, self.data.time, requests, noises, outs, ticks, *self.fixed)
+        env._noise_i += r
+        if r == 0:  # the first request held a NaN or Inf (the caller checks: not reached)
+            raise InvalidValueError(
+                f"q_target must be finite; got {requests[0].tolist()} (no NaN is ever sent "
+                "to the arm)"
+            )
+        outs, ticks = outs[:r], ticks[:r]
+        ticks.flags.writeable = False
+        env.truth = self._after(outs, int(np.count_nonzero(ticks[:, 6])))
+        return outs, ticks
+
+    def _after(self, outs: np.ndarray, clipped: int) -> GroundTruth:
+        """The environment's bookkeeping after periods whose last ``out`` row ends ``outs``.
+
+        The state and the ground truth are read-only views of that row; ``clipped``
+        periods had their target clipped.
+        """
+        env = self.env
+        outs.flags.writeable = False
+        out = outs if outs.ndim == 1 else outs[-1]
+        self.out = out
+        max_depth, max_force, margin_sum, margin_n, kind, t_fail, value, finite = (
+            self.period.tolist()[:8]
+        )
+        deep = float(self.period[9])
+        self.tissue._stepped = True
         self.finite = finite != 0.0
         env._effort = out[14:21]
-        if clipped != 0.0:
-            env.clipped_targets += 1
+        env.clipped_targets += clipped
         env._margin_sum = margin_sum
         env._margin_n = int(margin_n)
         if kind != 0.0 and env.outcome is None:
             stuck = kind == 1.0
             env._check_outcome(value if stuck else 0.0, 0.0 if stuck else value, t_fail)
-        medium, peel_fraction, pulp_margin = self.sample_fields(tissue.sample)
+        medium, peel_fraction, pulp_margin = self.sample_fields(self.tissue.sample)
         truth = object.__new__(GroundTruth)  # a frozen dataclass, built without its checks
         truth.__dict__.update(
             medium=MEDIUM_NAMES[medium],
@@ -317,72 +344,6 @@ class CompiledPeriod:
             edge_depth=deep,
         )
         return truth
-
-    def run_block(self, requests: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Control periods toward the rows of ``requests`` (finite, checked by the caller).
-
-        The same periods as :meth:`run` called once per row, in one call of
-        :func:`edgecut.sim.kernels.control_periods`, which stops after the period that
-        finds the trial's first failure or diverges, and at the end of the sensor noise
-        drawn so far. Returns the ``out`` and ``ticks`` rows of the periods run (at least
-        one); the environment's bookkeeping is :meth:`run`'s, done once.
-        """
-        env = self.env
-        if env.fruit is not self.fruit or env.tissue is not self.tissue:
-            self._gather()
-        noises = env._noise_rows(len(requests))
-        n = len(noises)
-        outs = np.empty((n, kernels.OUT_SIZE))
-        ticks = np.empty((n, len(kernels.TICK_FIELDS)))
-        r = kernels.control_periods(n, self.data.time, requests, noises, outs, ticks, *self.fixed)
-        env._noise_i += r
-        period = self.period
-        if r == 0:  # the first request held a NaN or Inf (the caller checks: not reached)
-            raise InvalidValueError(
-                f"q_target must be finite; got {requests[0].tolist()} (no NaN is ever sent "
-                "to the arm)"
-            )
-        outs, ticks = outs[:r], ticks[:r]
-        outs.flags.writeable = False
-        ticks.flags.writeable = False
-        out = outs[r - 1]
-        self.out = out
-        (
-            max_depth,
-            max_force,
-            margin_sum,
-            margin_n,
-            kind,
-            t_fail,
-            value,
-            finite,
-            _clipped,
-            deep,
-            _bad,
-        ) = period.tolist()
-        self.tissue._stepped = True
-        self.finite = finite != 0.0
-        env._effort = out[14:21]
-        env.clipped_targets += int(np.count_nonzero(ticks[:, 6]))
-        env._margin_sum = margin_sum
-        env._margin_n = int(margin_n)
-        if kind != 0.0 and env.outcome is None:
-            stuck = kind == 1.0
-            env._check_outcome(value if stuck else 0.0, 0.0 if stuck else value, t_fail)
-        medium, peel_fraction, pulp_margin = self.sample_fields(self.tissue.sample)
-        truth = object.__new__(GroundTruth)
-        truth.__dict__.update(
-            medium=MEDIUM_NAMES[medium],
-            peel_depth=max_depth,
-            pulp_margin=pulp_margin,
-            peel_fraction=peel_fraction,
-            force=out[28:31],
-            max_force=max_force,
-            edge_position=out[31:34],
-            edge_depth=deep,
-        )
-        env.truth = truth
-        return outs, ticks
 
     @staticmethod
     def sample_fields(sample: np.ndarray) -> tuple[int, float, float]:
