@@ -12,21 +12,24 @@ come back to the calling process, which writes each into the :class:`TrialStore`
 killing a campaign loses only the trials still running, and ``resume=True`` runs only the
 indices the store lacks.
 
-Executors: in-process for ``workers=1``; joblib's ``loky`` process pool for ``workers > 1``;
-a Dask cluster when ``scheduler`` is given (an address ``"tcp://host:8786"`` or a
-``distributed.Client``), which needs ``pip install dask distributed``.
+Executors (:mod:`edgecut.executors`): in-process for ``workers=1``; joblib's ``loky``
+process pool for ``workers > 1``; a Dask cluster when ``scheduler`` is given (an address
+``"tcp://host:8786"`` or a ``distributed.Client``), which needs ``pip install dask
+distributed``. A fault ends a campaign with one error saying how many trials are stored
+(:class:`CampaignError` when the executor stops, :class:`~edgecut.store.StoreWriteError`
+when the store cannot be written); ``resume=True`` then runs the others.
 """
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import json
 import os
 import threading
 import time
-import uuid
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -34,12 +37,12 @@ from typing import Any
 import numpy as np
 
 from edgecut._progress import ProgressBar
-from edgecut._workers import wait_for_workers
 from edgecut.config import Scenario
 from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import EdgecutError, InvalidValueError
+from edgecut.executors import ExecutorError, open_executor
 from edgecut.sim import CuttingEnv
-from edgecut.store import TrialExistsError, TrialStore
+from edgecut.store import StoreWriteError, TrialExistsError, TrialStore
 from edgecut.trial import Correction, Mode, TrialRecord, run_trial
 
 __all__ = [
@@ -52,15 +55,19 @@ __all__ = [
 
 
 class CampaignError(EdgecutError, RuntimeError):
-    """Some trials of a campaign failed; the others are stored. Indices and errors named.
+    """A campaign did not run every trial: some failed, or its executor stopped.
+
+    The message names the failed trials (index, seed and error), or what stopped (the
+    Dask scheduler's address) with how many trials are stored and that ``resume=True``
+    runs the others.
 
     Attributes:
-        failures: Trial index to the error message.
+        failures: Trial index to the error message of each failed trial.
     """
 
-    def __init__(self, message: str, failures: dict[int, str]) -> None:
+    def __init__(self, message: str, failures: dict[int, str] | None = None) -> None:
         super().__init__(message)
-        self.failures = dict(failures)
+        self.failures = dict(failures or {})
 
 
 def trial_seed(campaign_seed: int, index: int) -> int:
@@ -287,69 +294,6 @@ def _run_indexed(spec: TrialSpec, index: int) -> _Result:
         return _Result(index, None, f"seed {seed}: {type(exc).__name__}: {exc}")
 
 
-def _execute(
-    spec: TrialSpec, todo: Sequence[int], workers: int, scheduler: Any
-) -> Iterator[_Result]:
-    if not todo:
-        return
-    if scheduler is not None:
-        yield from _execute_dask(spec, todo, scheduler)
-    elif workers == 1 or len(todo) == 1:
-        for index in todo:
-            yield _run_indexed(spec, index)
-    else:
-        from joblib import Parallel, delayed
-
-        wait_for_workers()
-        parallel = Parallel(
-            n_jobs=min(workers, len(todo)),
-            backend="loky",
-            return_as="generator_unordered",
-            batch_size=1,
-        )
-        yield from parallel(delayed(_run_indexed)(spec, i) for i in todo)
-
-
-def _execute_dask(spec: TrialSpec, todo: Sequence[int], scheduler: Any) -> Iterator[_Result]:
-    try:
-        from distributed import Client, as_completed
-    except ImportError:
-        raise EdgecutError(
-            "scheduler= needs Dask's distributed package: pip install dask distributed"
-        ) from None
-    own = isinstance(scheduler, str)
-    if own:
-        try:
-            client = Client(scheduler)
-        except (OSError, TimeoutError) as exc:
-            raise EdgecutError(
-                f"cannot connect to the Dask scheduler {scheduler!r}: {exc}"
-            ) from None
-    elif isinstance(scheduler, Client):
-        client = scheduler
-    else:
-        raise InvalidValueError(
-            "scheduler must be a Dask scheduler address ('tcp://host:8786') or a "
-            f"distributed.Client; got {type(scheduler).__name__}"
-        )
-    futures: list[Any] = []
-    try:
-        spec_future = client.scatter(spec, broadcast=True, hash=False)
-        run = uuid.uuid4().hex[:8]
-        futures = [
-            client.submit(_run_indexed, spec_future, i, pure=False, key=f"edgecut-trial-{i}-{run}")
-            for i in todo
-        ]
-        for future in as_completed(futures):
-            yield future.result()
-    finally:
-        pending = [f for f in futures if not f.done()]
-        if pending:
-            client.cancel(pending)
-        if own:
-            client.close()
-
-
 # --------------------------------------------------------------------------------------
 # The campaign
 # --------------------------------------------------------------------------------------
@@ -391,7 +335,15 @@ def run_campaign(
         InvalidValueError: If ``n_trials`` or ``workers`` is out of range.
         StoreMismatchError: If the store belongs to another scenario or campaign.
         TrialExistsError: If the store holds some of the trials and ``resume`` is false.
-        CampaignError: If trials failed (diverged); all others are stored first.
+        CampaignError: If trials failed (diverged): all others are stored first. Or if
+            the Dask scheduler cannot be reached (before the store is opened: nothing is
+            created), or the executor stops mid-campaign (the scheduler gone, a local
+            worker process killed): the message says how many trials are stored, and
+            ``resume=True`` runs the others. A killed Dask worker is no error: the
+            scheduler reruns its trials elsewhere.
+        StoreWriteError: If a file of the store cannot be written (a full disk): the
+            campaign stops there, the file is named, the trials stored before are intact,
+            and ``resume=True`` (which first removes temporary files) runs the others.
     """
     if not isinstance(spec, TrialSpec):
         raise InvalidValueError(f"spec must be a TrialSpec; got {type(spec).__name__}")
@@ -399,45 +351,37 @@ def run_campaign(
         if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < low:
             raise InvalidValueError(f"{name} must be an int >= {low}; got {value!r}")
     n_trials, workers = int(n_trials), int(workers)
-    ts: TrialStore | None
-    if store is None or isinstance(store, TrialStore):
-        ts = store
+    try:  # connect first: a wrong scheduler address leaves no store behind
+        executor = open_executor(workers, scheduler)
+    except ExecutorError as exc:
+        raise CampaignError(f"{exc}; nothing was run or stored") from None
+    with executor:
+        ts = _open_store(spec, store)
+        done = [i for i in ts.indices() if i < n_trials] if ts is not None else []
+        if done and not resume:
+            assert ts is not None
+            shown = ", ".join(map(str, done[:10])) + (", ..." if len(done) > 10 else "")
+            raise TrialExistsError(
+                f"store {str(ts.root)!r} already holds {len(done)} trial(s) of this campaign "
+                f"({shown}); pass resume=True to run only the missing ones, or use a new store"
+            )
+        done_set = set(done)
+        todo = [i for i in range(n_trials) if i not in done_set]
         if ts is not None:
-            ts.bind(spec.scenario.config_hash(), spec.description())
-    else:
-        ts = TrialStore(
-            Path(store), config_hash=spec.scenario.config_hash(), campaign=spec.description()
-        )
-    done = [i for i in ts.indices() if i < n_trials] if ts is not None else []
-    if done and not resume:
-        assert ts is not None
-        shown = ", ".join(map(str, done[:10])) + (", ..." if len(done) > 10 else "")
-        raise TrialExistsError(
-            f"store {str(ts.root)!r} already holds {len(done)} trial(s) of this campaign "
-            f"({shown}); pass resume=True to run only the missing ones, or use a new store"
-        )
-    done_set = set(done)
-    todo = [i for i in range(n_trials) if i not in done_set]
-    if ts is not None:
-        ts.remove_temporary_files()
-    results: dict[int, TrialRecord] = {}
-    failures: dict[int, str] = {}
-    last_sync = time.monotonic()
-    with ProgressBar(progress, n_trials, len(done)) as bar:
-        for res in _execute(spec, todo, workers, scheduler):
-            if res.record is None:
-                failures[res.index] = str(res.error)
-            else:
-                if ts is not None:  # the trial's file now, the derived metadata now and then
-                    ts.write(res.index, res.record, sync=False)
-                    if time.monotonic() - last_sync >= _SYNC_INTERVAL:
-                        ts.sync()
-                        last_sync = time.monotonic()
-                if collect or ts is None:
-                    results[res.index] = res.record
-            bar.advance(res.record)
-    if ts is not None:
-        ts.sync()
+            ts.remove_temporary_files()
+        keeper = _Keeper(ts, n_trials, len(done), keep=collect or ts is None)
+        with (
+            ProgressBar(progress, n_trials, len(done)) as bar,
+            contextlib.closing(executor.run(_run_indexed, spec, todo)) as finished,
+        ):
+            try:
+                for res in finished:
+                    keeper.take(res)
+                    bar.advance(res.record)
+            except ExecutorError as exc:
+                raise keeper.stopped(exc) from None
+        keeper.sync()
+    failures = keeper.failures
     if failures:
         lines = "; ".join(f"trial {i} ({msg})" for i, msg in sorted(failures.items()))
         raise CampaignError(
@@ -445,7 +389,81 @@ def run_campaign(
         )
     if not collect:
         return []
+    results = keeper.results
     return [results[i] if i in results else _read(ts, i) for i in range(n_trials)]
+
+
+def _open_store(
+    spec: TrialSpec, store: TrialStore | str | os.PathLike[str] | None
+) -> TrialStore | None:
+    if store is None or isinstance(store, TrialStore):
+        if store is not None:
+            store.bind(spec.scenario.config_hash(), spec.description())
+        return store
+    return TrialStore(
+        Path(store), config_hash=spec.scenario.config_hash(), campaign=spec.description()
+    )
+
+
+class _Keeper:
+    """Stores each finished trial at once; says, if the campaign stops, what is stored."""
+
+    def __init__(self, store: TrialStore | None, n_trials: int, stored: int, keep: bool) -> None:
+        self.store, self.n_trials, self.stored, self.keep = store, n_trials, stored, keep
+        self.results: dict[int, TrialRecord] = {}
+        self.failures: dict[int, str] = {}
+        self.last_sync = time.monotonic()
+
+    def take(self, res: _Result) -> None:
+        if res.record is None:
+            self.failures[res.index] = str(res.error)
+            return
+        if self.store is not None:  # the trial's file now, the derived metadata now and then
+            self._writing(self.store.write, res.index, res.record, sync=False)
+            self.stored += 1
+            if time.monotonic() - self.last_sync >= _SYNC_INTERVAL:
+                self.sync()
+        if self.keep:
+            self.results[res.index] = res.record
+
+    def sync(self) -> None:
+        if self.store is not None:
+            self._writing(self.store.sync)
+            self.last_sync = time.monotonic()
+
+    def _writing(self, write: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
+        try:
+            write(*args, **kwargs)
+        except OSError as exc:  # StoreWriteError, or an OSError from below it
+            assert self.store is not None
+            if isinstance(exc, StoreWriteError) or not exc.filename:
+                what = str(exc)
+            else:
+                what = f"cannot write {str(exc.filename)!r}: [Errno {exc.errno}] {exc.strerror}"
+            error = StoreWriteError(f"{what}; {self.where()}")
+            error.errno = exc.errno  # ENOSPC stays ENOSPC (a filename would change the text)
+            raise error from None
+
+    def where(self) -> str:
+        """How many trials are stored, and how to run the others."""
+        if self.store is None:
+            return "no store was given, so the trials that finished are lost"
+        if self.stored == self.n_trials:  # only the derived metadata is behind
+            return (
+                f"all {self.n_trials} trials are stored in {str(self.store.root)!r}; run the "
+                "campaign again with resume=True to write its metadata"
+            )
+        return (
+            f"{self.stored} of {self.n_trials} trials are stored in {str(self.store.root)!r}; "
+            f"run the campaign again with resume=True to run the other "
+            f"{self.n_trials - self.stored}"
+        )
+
+    def stopped(self, exc: ExecutorError) -> CampaignError:
+        if self.store is not None:
+            with contextlib.suppress(OSError):  # the trials' own files are stored already
+                self.store.sync()
+        return CampaignError(f"the campaign stopped: {exc}; {self.where()}", self.failures)
 
 
 def _read(store: TrialStore | None, index: int) -> TrialRecord:

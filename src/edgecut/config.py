@@ -372,8 +372,9 @@ def load_scenario(path: str | Path | None = None, **overrides: Any) -> Scenario:
         The validated :class:`Scenario`.
 
     Raises:
-        ConfigError: If the file is missing, not TOML, has an unknown key or a bad value, or
-            its ``extends`` chain is missing or loops.
+        ConfigError: If the file is missing or unreadable (a folder, not UTF-8), not TOML,
+            has an unknown key or a bad value, or its ``extends`` chain is missing, names a
+            folder or loops.
     """
     p = default_config_path() if path is None else Path(path)
     data = _read_toml(p, chain=())
@@ -388,17 +389,28 @@ def _read_toml(p: Path, chain: tuple[Path, ...]) -> dict[str, Any]:
     except FileNotFoundError:
         where = f" (extended by {str(chain[-1])!r})" if chain else ""
         raise ConfigError(f"scenario file {str(p)!r} does not exist{where}") from None
-    except tomllib.TOMLDecodeError as exc:
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise ConfigError(f"scenario file {str(p)!r} is not valid TOML: {exc}") from None
+    except RecursionError:
+        raise ConfigError(f"scenario file {str(p)!r} is not valid TOML: nested too deep") from None
+    except OSError as exc:  # a folder, no permission...
+        where = f" (extended by {str(chain[-1])!r})" if chain else ""
+        raise ConfigError(f"cannot read scenario file {str(p)!r}{where}: {exc}") from None
     parent = data.pop("extends", None)
     if parent is None:
         return data
     if not isinstance(parent, str):
         raise ConfigError(f"scenario file {str(p)!r}: extends must be a file name; got {parent!r}")
-    base_path = p.parent / parent
-    if not base_path.exists() and (config_dir() / parent).exists():
-        base_path = config_dir() / parent
-    resolved = base_path.resolve()
+    try:
+        base_path = p.parent / parent
+        if not base_path.exists() and (config_dir() / parent).exists():
+            base_path = config_dir() / parent
+        resolved = base_path.resolve()
+        is_dir = base_path.is_dir()
+    except (OSError, ValueError) as exc:  # a NUL byte, a name too long
+        raise ConfigError(f"scenario file {str(p)!r}: extends {parent!r}: {exc}") from None
+    if is_dir:
+        raise ConfigError(f"scenario file {str(p)!r}: extends {parent!r} is a folder, not a file")
     if resolved in chain or resolved == p.resolve():
         raise ConfigError(f"scenario file {str(p)!r}: extends {parent!r} loops back to itself")
     base = _read_toml(base_path, chain=(*chain, p.resolve()))

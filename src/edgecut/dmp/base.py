@@ -38,6 +38,25 @@ _MIN_AMPLITUDE = 1e-12  # |g - y0| below this counts as zero
 _Self = TypeVar("_Self", bound="_PrimitiveBase")
 
 
+def _check_weight_rows(params: dict[str, Any], state: dict[str, Any]) -> None:
+    """Refuse a saved model whose weight rows do not have ``params.n_basis`` entries.
+
+    Checked before the model is built: a file claiming a billion basis functions would
+    otherwise allocate them before its weights are looked at.
+    """
+    n_basis, weights = params.get("n_basis"), state.get("weights")
+    if not (isinstance(weights, list) and weights and all(isinstance(r, list) for r in weights)):
+        raise ModelFileError(
+            f"state.weights must be a list of rows of n_basis numbers; got {describe(weights)}"
+        )
+    lengths = sorted({len(row) for row in weights})
+    if lengths != [n_basis]:
+        raise ModelFileError(
+            f"params.n_basis ({describe(n_basis)}) must be the length of every row of "
+            f"state.weights; got rows of length {lengths}"
+        )
+
+
 class _PrimitiveBase:
     """Configuration, basis, weight regression and file format shared by both DMPs."""
 
@@ -290,12 +309,14 @@ class _PrimitiveBase:
         params, state = data.get("params"), data.get("state")
         if not isinstance(params, dict) or not isinstance(state, dict):
             raise ModelFileError("a model must have 'params' and 'state' dictionaries")
+        _check_weight_rows(params, state)
         try:
             model = cls(**params)
             model._load_state(state)
         except ModelFileError:
             raise
-        except (TypeError, KeyError, InvalidValueError) as exc:
+        except (TypeError, KeyError, ValueError, ArithmeticError) as exc:
+            # ValueError includes InvalidValueError; ArithmeticError a value past float range
             raise ModelFileError(f"invalid {cls._KIND} model: {exc}") from None
         return model
 
@@ -334,9 +355,13 @@ class _PrimitiveBase:
             raise ModelFileError(f"cannot read model file {str(path)!r}: {exc}") from None
         try:
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise ModelFileError(f"model file {str(path)!r} is not JSON: {exc}") from None
-        return cls.from_dict(data)
+        except (json.JSONDecodeError, RecursionError) as exc:
+            why = exc if isinstance(exc, json.JSONDecodeError) else "nested too deeply"
+            raise ModelFileError(f"model file {str(path)!r} is not JSON: {why}") from None
+        try:
+            return cls.from_dict(data)
+        except ModelFileError as exc:
+            raise ModelFileError(f"model file {str(path)!r}: {exc}") from None
 
     # -- step-API state -----------------------------------------------------------------
 

@@ -35,6 +35,26 @@ FORMAT_VERSION = 1
 """The current model-file format version; newer files are refused."""
 
 _INF = math.inf
+# What reading a model dictionary of wrong types or values raises (ArithmeticError: a
+# number past float's range).
+_MALFORMED = (KeyError, TypeError, ValueError, IndexError, AttributeError, ArithmeticError)
+_MAX_TIME_SPAN = 10_000  # snapshot indices a model file may span (the paper's: 24)
+
+
+def _time_range(value: Any) -> tuple[int, int]:
+    """A model file's ``time_range``, checked before a table is built over it."""
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) for v in value)
+        and 0 <= value[0] <= value[1] < value[0] + _MAX_TIME_SPAN
+    )
+    if not ok:
+        raise ModelFileError(
+            "time_range must be two whole numbers [t_min, t_max], 0 <= t_min <= t_max < "
+            f"t_min + {_MAX_TIME_SPAN} (the snapshot indices trained on); got {value!r:.60}"
+        )
+    return int(value[0]), int(value[1])
 
 
 class MediumModelFile(MediumEstimator):
@@ -110,6 +130,8 @@ class MediumModelFile(MediumEstimator):
         version = data.get("format_version")
         if not isinstance(version, int) or isinstance(version, bool):
             raise ModelFileError(f"format_version must be an int; got {version!r}")
+        if version < 1:
+            raise ModelFileError(f"format_version must be >= 1; got {version}")
         if version > FORMAT_VERSION:
             raise ModelFileError(
                 f"model format_version {version} is newer than this edgecut reads "
@@ -124,7 +146,9 @@ class MediumModelFile(MediumEstimator):
             )
         try:
             return cls._from_dict(data)
-        except (KeyError, TypeError, ValueError, IndexError) as exc:
+        except _MALFORMED as exc:
+            # An InvalidValueError of a parameter or an UnknownNameError of a feature map
+            # is among them too: it becomes a ModelFileError that quotes it.
             if isinstance(exc, ModelFileError):
                 raise
             raise ModelFileError(f"malformed medium-classifier model: {exc!r}") from None
@@ -185,7 +209,7 @@ class MediumModelFile(MediumEstimator):
         lr.n_features_in_ = n_feat
         lr.n_iter_ = np.array(data.get("n_iter", [0]), dtype=np.int32)
         pipe = Pipeline([("scaler", scaler), ("logistic", lr)])
-        t0, t1 = (int(v) for v in data["time_range"])
+        t0, t1 = _time_range(data["time_range"])
         est._set_fitted(
             fm,
             pipe,
@@ -224,8 +248,15 @@ class MediumModelFile(MediumEstimator):
             raise ModelFileError(f"model file {str(p)!r} does not exist") from None
         except UnicodeDecodeError:
             raise ModelFileError(f"model file {str(p)!r} is not JSON (not UTF-8 text)") from None
+        except OSError as exc:
+            raise ModelFileError(f"cannot read model file {str(p)!r}: {exc}") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
             raise ModelFileError(f"model file {str(p)!r} is not JSON: {exc}") from None
-        return cls.from_dict(data, feature_map=feature_map)
+        except RecursionError:
+            raise ModelFileError(f"model file {str(p)!r} is not JSON: nested too deeply") from None
+        try:
+            return cls.from_dict(data, feature_map=feature_map)
+        except ModelFileError as exc:
+            raise ModelFileError(f"model file {str(p)!r}: {exc}") from None

@@ -149,10 +149,12 @@ def load_demonstration_csv(path: str | Path) -> Demonstration:
     sign-continuous.
 
     Raises:
-        InvalidValueError: Missing columns, non-numeric or non-finite values, too few rows,
-            unsorted time, or a zero-norm quaternion; the message names the file and row.
+        InvalidValueError: A missing or unreadable file, text that is not UTF-8 or not
+            CSV, missing columns, non-numeric or non-finite values, too few rows, unsorted
+            time, or a zero-norm quaternion; the message names the file and row.
     """
     p = Path(path)
+    reader: csv.DictReader[str] | None = None
     try:
         with p.open(newline="", encoding="utf-8") as fh:
             reader = csv.DictReader(fh)
@@ -173,6 +175,13 @@ def load_demonstration_csv(path: str | Path) -> Demonstration:
                     ) from None
     except FileNotFoundError:
         raise InvalidValueError(f"demonstration file {str(p)!r} does not exist") from None
+    except UnicodeDecodeError as exc:
+        raise InvalidValueError(f"demonstration {str(p)!r} is not UTF-8 text: {exc}") from None
+    except csv.Error as exc:  # a NUL byte, an unterminated quote, a field over csv's limit
+        line = reader.line_num if reader is not None else 1
+        raise InvalidValueError(f"demonstration {str(p)!r}, line {line}: not CSV: {exc}") from None
+    except OSError as exc:  # a folder, no permission...
+        raise InvalidValueError(f"cannot read demonstration {str(p)!r}: {exc}") from None
     if len(rows) < MIN_DEMO_ROWS:
         raise ShapeError(
             f"demonstration {str(p)!r} must have at least {MIN_DEMO_ROWS} rows; got {len(rows)}"

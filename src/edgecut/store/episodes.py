@@ -116,6 +116,18 @@ class _Episode:
 
 
 def _load_episode(index: int, path: Path) -> _Episode:
+    """The entry of data file ``path`` from its Parquet metadata; CorruptTrialError if bad."""
+    try:
+        return _read_entry(index, path)
+    except CorruptTrialError:
+        raise
+    except (OSError, pa.ArrowException, KeyError, IndexError, TypeError, ValueError) as exc:
+        raise CorruptTrialError(
+            f"{str(path)!r} is truncated or not a trial file: {type(exc).__name__}: {exc}"
+        ) from None
+
+
+def _read_entry(index: int, path: Path) -> _Episode:
     try:
         md = pq.read_metadata(path)
     except (OSError, pa.ArrowException) as exc:
@@ -138,6 +150,6 @@ def _load_episode(index: int, path: Path) -> _Episode:
     if offset is None:
         try:
             offset = int(pq.read_table(path, columns=["index"]).column(0)[0].as_py())
-        except (OSError, pa.ArrowException, KeyError, IndexError) as exc:
+        except (OSError, pa.ArrowException, KeyError, IndexError, TypeError) as exc:
             raise CorruptTrialError(f"{str(path)!r}: cannot read its index column: {exc}") from None
     return _Episode(index, path, int(md.num_rows), offset, meta)

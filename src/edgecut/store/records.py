@@ -17,7 +17,7 @@ import pyarrow as pa
 
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.store.atomic import _parquet_bytes
-from edgecut.store.errors import CorruptTrialError
+from edgecut.store.errors import CorruptTrialError, StoreError
 from edgecut.trial import TrialRecord
 
 __all__ = ["FORMAT_VERSION", "TRIAL_META_KEY"]
@@ -171,16 +171,26 @@ def _to_numpy(col: pa.ChunkedArray) -> np.ndarray:
 
 
 def _decode(table: pa.Table, path: Path) -> TrialRecord:
+    """The record of a data file's table; CorruptTrialError if it is not a trial's."""
     meta = _meta_of_schema(table.schema, path)
-    get = table.column
-    truth = {key: _to_numpy(get(f"truth.{key}")) for key in meta["truth"]}
+
+    def get(name: str) -> np.ndarray:
+        if name not in table.column_names:
+            raise CorruptTrialError(f"{str(path)!r} has no column {name!r}")
+        arr = _to_numpy(table.column(name))
+        if arr.dtype.kind not in "fiub":
+            kind = table.schema.field(name).type
+            raise CorruptTrialError(f"{str(path)!r}: column {name!r} must hold numbers; got {kind}")
+        return arr
+
+    truth = {key: get(f"truth.{key}") for key in meta["truth"]}
     ticks, snaps = _snapshots_of(meta)
-    arrays = {attr: _to_numpy(get(name)) for attr, name in _TICK_COLUMNS}
-    return TrialRecord(
+    arrays = {attr: get(name) for attr, name in _TICK_COLUMNS}
+    record = TrialRecord(
         seed=int(meta["seed"]),
         mode=str(meta["mode"]),
         controller=str(meta["controller"]),
-        t=_to_numpy(get("timestamp")),
+        t=get("timestamp"),
         snapshot_ticks=ticks,
         snapshots=snaps,
         outcome=str(meta["outcome"]),
@@ -192,6 +202,11 @@ def _decode(table: pa.Table, path: Path) -> TrialRecord:
         config_hash=str(meta["config_hash"]),
         **arrays,
     )
+    try:
+        _check_record(record, "the trial")
+    except ShapeError as exc:
+        raise CorruptTrialError(f"{str(path)!r}: {exc}") from None
+    return record
 
 
 def _meta_of_schema(schema: pa.Schema, path: Path) -> dict[str, Any]:
@@ -203,7 +218,7 @@ def _meta_of_schema(schema: pa.Schema, path: Path) -> dict[str, Any]:
         )
     try:
         meta = json.loads(raw)
-    except ValueError as exc:
+    except (ValueError, RecursionError) as exc:  # RecursionError: nested too deeply
         raise CorruptTrialError(f"{str(path)!r}: the trial metadata is not JSON ({exc})") from None
     version = meta.get("format_version") if isinstance(meta, dict) else None
     if not isinstance(version, int) or not 1 <= version <= FORMAT_VERSION:
@@ -211,4 +226,86 @@ def _meta_of_schema(schema: pa.Schema, path: Path) -> dict[str, Any]:
             f"{str(path)!r}: trial metadata format_version must be 1..{FORMAT_VERSION}; "
             f"got {version!r}"
         )
+    _check_trial_meta(meta, path)
     return meta
+
+
+_INT64 = range(-(2**63), 2**63)
+_STRING_FIELDS = ("mode", "controller", "outcome", "reason", "label", "config_hash")
+_TRIAL_FIELDS: tuple[str, ...] = ("episode_index", "seed", *_STRING_FIELDS, "outcome_time")
+_TRIAL_FIELDS += ("snapshot_ticks", "snapshots", "truth", "events")
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool) and value in _INT64
+
+
+def _is_json_float(value: Any) -> bool:
+    """What :func:`_jsonable` writes for a float: a number, None (NaN) or ±"Infinity"."""
+    return (
+        value is None
+        or value in ("Infinity", "-Infinity")
+        or (isinstance(value, (int, float)) and not isinstance(value, bool) and _finite(value))
+    )
+
+
+def _finite(value: float) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int past float's range
+        return False
+
+
+def _check_store_meta(meta: dict[str, Any], path: Path) -> None:
+    """Refuse a ``meta/edgecut.json`` whose fields are of another type than the store writes."""
+    names = meta.get("joint_names")
+    for key, ok, expected in (
+        ("config_hash", isinstance(meta.get("config_hash"), (str, type(None))), "a string or null"),
+        ("campaign", isinstance(meta.get("campaign"), (dict, type(None))), "an object or null"),
+        ("robot_type", isinstance(meta.get("robot_type", ""), str), "a string"),
+        (
+            "joint_names",
+            isinstance(names, list) and all(isinstance(n, str) for n in names),
+            "a list of joint names",
+        ),
+    ):
+        if not ok:
+            got = meta.get(key, "<missing>")
+            raise StoreError(f"{str(path)!r}: {key} must be {expected}; got {got!r:.80}")
+
+
+def _check_trial_meta(meta: dict[str, Any], path: Path) -> None:
+    """Refuse a data file whose per-trial JSON lacks a field or has one of another type."""
+
+    def bad(field: str, expected: str) -> CorruptTrialError:
+        got = meta.get(field, "<missing>")
+        return CorruptTrialError(
+            f"{str(path)!r}: trial metadata field {field!r} must be {expected}; got {got!r:.80}"
+        )
+
+    for name in _TRIAL_FIELDS:
+        if name not in meta:
+            raise bad(name, "present")
+    for name in ("episode_index", "seed"):
+        if not _is_int(meta.get(name)):
+            raise bad(name, "an int")
+    for name in _STRING_FIELDS:
+        if not isinstance(meta.get(name), str):
+            raise bad(name, "a string")
+    if not _is_json_float(meta.get("outcome_time")):
+        raise bad("outcome_time", "a number, null or 'Infinity'")
+    ticks, rows = meta.get("snapshot_ticks"), meta.get("snapshots")
+    if not (isinstance(ticks, list) and all(_is_int(v) for v in ticks)):
+        raise bad("snapshot_ticks", "a list of ints")
+    if not (
+        isinstance(rows, list)
+        and len(rows) == len(ticks)
+        and all(isinstance(r, list) and len(r) == len(rows[0]) for r in rows)
+        and all(_is_json_float(v) for r in rows for v in r)
+    ):
+        raise bad("snapshots", f"{len(ticks)} rows (one per snapshot tick) of equal length")
+    truth = meta.get("truth")
+    if not (isinstance(truth, list) and all(isinstance(k, str) for k in truth)):
+        raise bad("truth", "a list of column names")
+    if not isinstance(meta.get("events"), list):
+        raise bad("events", "a list")

@@ -48,6 +48,7 @@ from edgecut.store.lerobot import (
 from edgecut.store.records import (
     FORMAT_VERSION,
     _check_record,
+    _check_store_meta,
     _decode,
     _encode,
     _jsonable,
@@ -174,7 +175,7 @@ class TrialStore:
     def _load_store_meta(self, path: Path) -> dict[str, Any]:
         try:
             meta = json.loads(path.read_text(encoding="utf-8"))
-        except (OSError, ValueError) as exc:
+        except (OSError, ValueError, RecursionError) as exc:  # RecursionError: nested too deep
             raise StoreError(f"cannot read store metadata {str(path)!r}: {exc}") from None
         if not isinstance(meta, dict) or meta.get("format") != "edgecut.TrialStore":
             raise StoreError(f"{str(path)!r} is not the metadata of an edgecut trial store")
@@ -184,6 +185,7 @@ class TrialStore:
                 f"{str(path)!r}: format_version must be 1..{FORMAT_VERSION} (this edgecut); "
                 f"got {version!r}"
             )
+        _check_store_meta(meta, path)
         return meta
 
     def _write_store_meta(self) -> None:
