@@ -406,6 +406,32 @@ def test_fuzz_demonstration_csv(data: st.DataObject, scratch: Path, demo_csv: by
         assert np.all(np.diff(demo.t) > 0)
 
 
+# ------------------------------------------------------------------ recording CSV
+@pytest.fixture(scope="module")
+def recording_csv() -> bytes:
+    rng = np.random.default_rng(3)
+    header = ["t", *[f"q{j}" for j in range(7)], *[f"effort{j}" for j in range(7)], "label"]
+    out = io.StringIO()
+    writer = csv.writer(out, lineterminator="\n")
+    writer.writerow(header)
+    for k in range(30):
+        values = [0.01 * k, *rng.standard_normal(14)]
+        writer.writerow([*(repr(float(v)) for v in values), "peel"])
+    return out.getvalue().encode()
+
+
+@FUZZ
+@given(data=st.data())
+def test_fuzz_recording_csv(data: st.DataObject, scratch: Path, recording_csv: bytes) -> None:
+    from edgecut.store import import_csv
+
+    blob = data.draw(any_bytes(recording_csv, csv_mutation(recording_csv)))
+    records = check(import_csv, scratch / "recording.csv", blob)
+    for rec in records or []:
+        assert isinstance(rec, TrialRecord) and rec.label in ("peel", "pulp")
+        assert np.all(np.isfinite(rec.effort)) and np.all(np.diff(rec.t) > 0)
+
+
 # ------------------------------------------------------------------ the store
 def read_whole_store(root: Path) -> list[int]:
     """Everything a reader of a store does: open read-only, check, list, read each trial.
