@@ -19,6 +19,7 @@ from edgecut._cli.paths import (
     output_file,
     read_trials,
 )
+from edgecut.exceptions import EdgecutError
 
 if TYPE_CHECKING:
     from edgecut.store import TrialStore
@@ -101,9 +102,12 @@ def connect_scheduler(address: str) -> Any:
         raise CliError(
             "--scheduler needs Dask's distributed package: pip install dask distributed"
         ) from None
+    from edgecut.executors import _probe
+
     try:
+        _probe(address)  # a refused address fails at once, not after the connect timeout
         return Client(address)
-    except (OSError, TimeoutError, ValueError, TypeError) as exc:
+    except (EdgecutError, OSError, TimeoutError, ValueError, TypeError) as exc:
         raise CliError(
             f"--scheduler {address!r}: cannot connect to a Dask scheduler "
             f"(expected an address like tcp://host:8786): {one_line(exc)[0]}"
