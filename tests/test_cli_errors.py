@@ -751,7 +751,20 @@ def test_ctrl_c_in_a_real_process_keeps_the_finished_trials(tmp_path: Path) -> N
     log = tmp_path / "stderr.txt"
     with log.open("w") as stderr:  # a file, not a pipe nobody reads while the trials run
         proc = subprocess.Popen(
-            [sys.executable, "-m", "edgecut.cli", "collect", "-n", "500", "--out", "store"],
+            # A shell without job control starts a background job (a CI runner's, say) with
+            # SIGINT ignored, and Python keeps an ignored SIGINT ignored: the child restores
+            # Python's own handler, as an interactive terminal's process has it.
+            [
+                sys.executable,
+                "-c",
+                "import signal; signal.signal(signal.SIGINT, signal.default_int_handler); "
+                "from edgecut.cli import main; main()",
+                "collect",
+                "-n",
+                "500",
+                "--out",
+                "store",
+            ],
             cwd=tmp_path,
             stdout=subprocess.DEVNULL,
             stderr=stderr,
