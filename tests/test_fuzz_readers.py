@@ -26,6 +26,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from _factories import random_record
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -35,7 +36,6 @@ from edgecut.exceptions import EdgecutError
 from edgecut.medium import MediumClassifier, SnapshotDataset
 from edgecut.sim.demonstrator import CSV_COLUMNS, Demonstration, load_demonstration_csv
 from edgecut.store import TRIAL_META_KEY, CorruptTrialError, CorruptTrialWarning, TrialStore
-from edgecut.store import equal_time_snapshot_ticks as snapshot_ticks_of
 from edgecut.trial import TrialRecord
 
 # A deeper run: EDGECUT_FUZZ_EXAMPLES=5000 HYPOTHESIS_PROFILE=explore pytest this file.
@@ -300,33 +300,11 @@ def demo_csv() -> bytes:
 
 
 def _record(seed: int, n: int = 25) -> TrialRecord:
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.01
-    ticks = snapshot_ticks_of(t)
-    effort = rng.standard_normal((n, 7))
-    return TrialRecord(
-        seed=seed,
-        mode="paper",
-        controller="open_loop",
-        t=t,
-        q=rng.standard_normal((n, 7)),
-        dq=rng.standard_normal((n, 7)),
-        effort=effort,
-        q_target=rng.standard_normal((n, 7)),
-        nominal=rng.standard_normal((n, 7)),
-        commanded=rng.standard_normal((n, 7)),
-        tool=rng.standard_normal((n, 7)),
-        offset=rng.standard_normal((n, 3)),
-        belief=np.full(n, np.nan),
-        snapshot_ticks=ticks,
-        snapshots=effort[ticks],
-        outcome="success",
-        outcome_time=float(t[-1]),
-        reason="synthetic",
-        label="pulp",
-        truth={"medium": rng.integers(0, 3, n).astype(np.int8), "force": rng.random((n, 3))},
-        events=[{"t": 0.1, "what": "x"}],
-        config_hash="abc123",
+    def draw(rng: np.random.Generator) -> dict[str, Any]:
+        return {"medium": rng.integers(0, 3, n).astype(np.int8), "force": rng.random((n, 3))}
+
+    return random_record(
+        n, seed, truth=draw, events=[{"t": 0.1, "what": "x"}], config_hash="abc123"
     )
 
 

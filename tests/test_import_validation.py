@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _factories import random_record
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from typer.testing import CliRunner
@@ -21,7 +22,6 @@ from edgecut.store import (
     TrialStore,
     add_recordings,
     assign_seeds,
-    equal_time_snapshot_ticks,
     export_rosbag,
     find_duplicates,
     import_csv,
@@ -65,31 +65,7 @@ def good_csv(path: Path, *, label: str | None = "peel", seed: int = 0) -> Path:
 
 def synthetic(n: int = 30, seed: int = 0, label: str = "pulp") -> TrialRecord:
     """A record of random numbers, as a simulated trial would carry (seed >= 0)."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.01
-    ticks = equal_time_snapshot_ticks(t)
-    effort = rng.standard_normal((n, 7))
-    return TrialRecord(
-        seed=seed,
-        mode="paper",
-        controller="open_loop",
-        t=t,
-        q=rng.standard_normal((n, 7)),
-        dq=rng.standard_normal((n, 7)),
-        effort=effort,
-        q_target=rng.standard_normal((n, 7)),
-        nominal=rng.standard_normal((n, 7)),
-        commanded=rng.standard_normal((n, 7)),
-        tool=rng.standard_normal((n, 7)),
-        offset=rng.standard_normal((n, 3)),
-        belief=np.full(n, np.nan),
-        snapshot_ticks=ticks,
-        snapshots=effort[ticks],
-        outcome="success",
-        outcome_time=float(t[-1]),
-        reason="synthetic",
-        label=label,
-    )
+    return random_record(n, seed, label=label)
 
 
 def write_joint_bag(

@@ -13,6 +13,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from _factories import random_record
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -99,39 +100,19 @@ def records() -> list[TrialRecord]:
 
 def synthetic(n: int = 30, seed: int = 0, *, nj: int = 7, truth: bool = True) -> TrialRecord:
     """A record of random numbers (no simulator), NaN in the open-loop belief."""
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * 0.01
-    ticks = equal_time_snapshot_ticks(t)
-    effort = rng.standard_normal((n, nj))
-    return TrialRecord(
-        seed=seed,
-        mode="paper",
-        controller="open_loop",
-        t=t,
-        q=rng.standard_normal((n, nj)),
-        dq=rng.standard_normal((n, nj)),
-        effort=effort,
-        q_target=rng.standard_normal((n, nj)),
-        nominal=rng.standard_normal((n, 7)),
-        commanded=rng.standard_normal((n, 7)),
-        tool=rng.standard_normal((n, 7)),
-        offset=rng.standard_normal((n, 3)),
-        belief=np.full(n, np.nan),
-        snapshot_ticks=ticks,
-        snapshots=effort[ticks],
-        outcome="success",
-        outcome_time=float(t[-1]),
-        reason="synthetic",
-        label="pulp",
-        truth=(
-            {
-                "medium": rng.integers(0, 3, n).astype(np.int8),
-                "peel_depth": rng.random(n),
-                "force": rng.standard_normal((n, 3)),
-            }
-            if truth
-            else {}
-        ),
+
+    def draw(rng: np.random.Generator) -> dict[str, Any]:
+        return {
+            "medium": rng.integers(0, 3, n).astype(np.int8),
+            "peel_depth": rng.random(n),
+            "force": rng.standard_normal((n, 3)),
+        }
+
+    return random_record(
+        n,
+        seed,
+        nj=nj,
+        truth=draw if truth else None,
         events=[{"t": 0.1, "what": "x"}],
         config_hash="",
     )
