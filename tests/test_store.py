@@ -779,3 +779,22 @@ def test_a_read_only_store_never_creates_or_changes_a_file(tmp_path: Path) -> No
         with pytest.raises(StateError, match="opened read-only"):
             call()
     assert _tree(tmp_path / "s") == before
+
+
+def test_a_failed_write_keeps_the_cause_errno(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import errno
+    import os
+
+    from edgecut.store import StoreWriteError
+    from edgecut.store.atomic import _atomic_write
+
+    def full(*_: Any) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr(os, "replace", full)
+    with pytest.raises(StoreWriteError, match="No space left on device") as info:
+        _atomic_write(tmp_path / "x.bin", b"data")
+    assert info.value.errno == errno.ENOSPC
+    assert list(tmp_path.iterdir()) == []  # the temporary file is gone

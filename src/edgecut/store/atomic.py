@@ -43,6 +43,13 @@ def _fsync_dir(directory: Path) -> None:
         os.close(fd)
 
 
+def _write_error(path: Path, exc: OSError) -> StoreWriteError:
+    """The store's error for a failed write of ``path``; it keeps the cause's ``errno``."""
+    err = StoreWriteError(f"cannot write {str(path)!r}: {exc}")
+    err.errno = exc.errno  # a full disk stays ENOSPC (the CLI exits 1 for it, not 2)
+    return err
+
+
 def _atomic_write(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` so that ``path`` is either untouched or complete.
 
@@ -53,7 +60,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
         path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=_TMP_SUFFIX, dir=path.parent)
     except OSError as exc:
-        raise StoreWriteError(f"cannot write {str(path)!r}: {exc}") from None
+        raise _write_error(path, exc) from None
     try:
         with os.fdopen(fd, "wb") as f:
             f.write(data)
@@ -65,7 +72,7 @@ def _atomic_write(path: Path, data: bytes) -> None:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         if isinstance(exc, OSError):
-            raise StoreWriteError(f"cannot write {str(path)!r}: {exc}") from None
+            raise _write_error(path, exc) from None
         raise
     _fsync_dir(path.parent)
 
