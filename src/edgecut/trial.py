@@ -291,7 +291,7 @@ def run_trial(
         done = 0
         while done < len(plan):
             if step_many is not None:
-                block = step_many(np.array([row[0] for row in plan[done:]]))
+                block = step_many(q_rows[done:])
                 rec.add_block(block, plan[done : done + len(block)], belief)
                 done += len(block)
                 state = block.last
