@@ -12,8 +12,10 @@ The same full tick with the improved controller's ingredients on (``servo``: the
 integral law with its set point, the log-odds belief filter) is timed beside it, and so
 is the tick of ``paper-contact`` (the paper's law on the contact-aware belief: the force on
 the tool estimated from the efforts through the arm's Jacobian at every tick), and the tick
-of ``paper-contact-radial``, the improved controller (the contact-aware belief and the
-correction along the edge's direction to the fruit's centre).
+of ``paper-contact-radial`` (the contact-aware belief and the correction along the edge's
+direction to the fruit's centre), and the tick of ``robust``, the improved controller (the
+same belief and direction, the asymmetric PI law with its entry and end-of-path limits), as
+``build_controller`` builds it.
 
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).
@@ -31,6 +33,7 @@ import numpy as np
 from _peers import mink_ik_step
 
 from edgecut.control import (
+    PIGains,
     RadialSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
@@ -89,6 +92,25 @@ def main() -> None:
         force_estimate=jacobian_force_estimate(pr2_right_arm()),
     )
 
+    # The robust controller with the registry's gains (controller_spec("robust")).
+    from edgecut.control import controller_spec
+
+    spec = controller_spec("robust")
+    assert isinstance(spec.pi, PIGains) and not isinstance(spec.setpoint, str)
+    robust = UncertaintyFeedback(
+        clf,
+        RadialSchedule(
+            start.position + np.array([0.0, 0.06, -0.02]),
+            gain=0.01,
+            tool_point=[0.06, 0.0, -0.008],
+        ),
+        contact_gain=spec.contact_gain,
+        force_estimate=jacobian_force_estimate(pr2_right_arm()),
+        law="pi",
+        setpoint=float(spec.setpoint),
+        pi=spec.pi,
+    )
+
     total = args.ticks + args.warmup
     radius = 0.03
     angles = np.linspace(0.0, 2 * np.pi, total)
@@ -121,6 +143,9 @@ def main() -> None:
     def radial_tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(radial, i, q)
 
+    def robust_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return tick_with(robust, i, q)
+
     mink_step = mink_ik_step(arm, q0, dt)
 
     def mink_tick(i: int, q: np.ndarray) -> np.ndarray:
@@ -135,7 +160,8 @@ def main() -> None:
         ("edgecut full tick (belief+law+IK)", tick),
         ("edgecut servo tick (+filter, integral)", servo_tick),
         ("edgecut contact tick (+force estimate)", contact_tick),
-        ("edgecut improved tick (+radial)", radial_tick),
+        ("edgecut radial tick (+radial)", radial_tick),
+        ("edgecut robust tick (+PI law)", robust_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
@@ -143,6 +169,7 @@ def main() -> None:
         servo.reset()
         contact.reset()
         radial.reset()
+        robust.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -163,7 +190,8 @@ def main() -> None:
         "edgecut full tick (belief+law+IK)",
         "edgecut servo tick (+filter, integral)",
         "edgecut contact tick (+force estimate)",
-        "edgecut improved tick (+radial)",
+        "edgecut radial tick (+radial)",
+        "edgecut robust tick (+PI law)",
     ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6

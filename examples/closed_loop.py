@@ -3,7 +3,7 @@
 The library's path from data to a closed loop, in a few lines: a campaign of open-loop
 trials of the nominal DMP, a classifier trained on their 24-snapshot traces (labelled by
 outcome, as in the paper), and two named controllers (the paper's and the improved
-``paper-contact-radial``) run on the same fresh fruits. The figure shows one fruit: the offset each
+``robust``) run on the same fresh fruits. The figure shows one fruit: the offset each
 controller applied (positive: away from the peel) and the belief it read.
 
 Usage:
@@ -49,7 +49,7 @@ def main() -> None:
     closed = load_scenario()
     toward_center = (-scenario_radial(closed)).tolist()
     runs = {}
-    for name in ("paper", "paper-contact-radial"):
+    for name in ("paper", "robust"):
         factory = functools.partial(
             make_controller, name, classifier.to_dict(), toward_center,
             control_dt=closed.physics.control_dt, center=list(closed.fruit.center),

@@ -12,7 +12,7 @@ dataset's mean effort at each time index) instead of the paper's.
 
 Usage:
     python scripts/ablation.py --out out/ablation --trials 300 [--config FILE]
-        [--controllers paper,servo,...] [--residual] [--workers 2] [--seed 0]
+        [--controllers paper,servo,...] [--residual] [--workers 2] [--seed 0] [--resume]
 
 Writes ``ablation.json`` and ``ablation.md`` under ``--out``.
 """
@@ -55,6 +55,7 @@ def main() -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--residual", action="store_true", help="Add servo on residual features.")
+    ap.add_argument("--resume", action="store_true", help="Keep the trials already under --out.")
     args = ap.parse_args()
     names = [n.strip() for n in args.controllers.split(",") if n.strip()]
     specs = [controller_spec(n) for n in names]  # refuse an unknown name before any work
@@ -66,6 +67,7 @@ def main() -> None:
         seed=seed,
         workers=args.workers,
         improved="none",
+        resume=args.resume,
         progress=False,
         log=print,
     )
@@ -79,6 +81,7 @@ def main() -> None:
         args.trials,
         store=args.out / "store" / "open_loop",
         workers=args.workers,
+        resume=args.resume,
         progress=False,
     )
     for spec in specs:
@@ -97,6 +100,7 @@ def main() -> None:
             args.trials,
             store=args.out / "store" / spec.name,
             workers=args.workers,
+            resume=args.resume,
             progress=False,
         )
         print(f"{spec.name}: {outcome_summary(runs[spec.name])['success']} / {args.trials}")

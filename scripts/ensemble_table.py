@@ -9,7 +9,12 @@ Table I's test misclassification.
 
 Usage:
     python scripts/ensemble_table.py configs/calibrated/world-*.toml --paired 100 \
-        --workers 2 --out /tmp/ensemble [--json table.json]
+        --workers 2 --out /tmp/ensemble [--controller robust] [--resume] [--json table.json]
+
+``--from-json A.json B.json`` prints the table of earlier runs. ``--controller`` names
+the improved controller (default: each scenario's ``[control] controller``); ``--resume``
+keeps the trials already in ``--out`` (the same seeds give the same trials, so a second
+controller on the same worlds runs only its own).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from pathlib import Path
 
 from edgecut.config import load_scenario
 from edgecut.protocol import reproduce
+from edgecut.stats import wilson_interval
 
 
 def _row(name: str, res: dict) -> dict:
@@ -44,44 +50,73 @@ def _row(name: str, res: dict) -> dict:
     }
 
 
+def _ci(k: int, n: int) -> str:
+    lo, hi = wilson_interval(k, n)
+    return f"{k} ({100 * lo:.0f}-{100 * hi:.0f} %)"
+
+
+def markdown(table: list[dict]) -> str:
+    """The Markdown table of the rows (successes with Wilson 95 % intervals)."""
+    lines = [
+        "| world | open loop | paper's | improved | of the bound | paper's vs open (b / c, p) "
+        "| improved vs paper's (b / c, p) | torn (open / paper's / improved) | paper's "
+        "failures in the first second | bound | Table I test |",
+        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
+    ]
+    for r in table:
+        po, ip = r["paper_vs_open"], r["improved_vs_paper"]
+        torn = r["torn"]
+        n, b = r["n"], r["bound"]["bound"]
+        lines.append(
+            f"| {r['world']} | {_ci(r['open_loop'], n)} | {_ci(r['paper'], n)} | "
+            f"{_ci(r['improved'], n)} | {100 * r['improved'] / b:.0f} % | "
+            f"{po['b']} / {po['c']}, {po['p']:.2g} | {ip['b']} / {ip['c']}, {ip['p']:.2g} | "
+            f"{torn['open_loop']} / {torn['paper']} / {torn[r['improved_name']]} | "
+            f"{r['early_paper']} | {b} | {r['table1_test']:.0%} |"
+        )
+    return "\n".join(lines)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("configs", nargs="+")
+    ap.add_argument("configs", nargs="*")
+    ap.add_argument(
+        "--from-json",
+        nargs="+",
+        default=None,
+        help="Print the table of earlier --json files instead of running anything.",
+    )
     ap.add_argument("--paired", type=int, default=100)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--out", default="/tmp/ensemble")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--controller", default=None)
+    ap.add_argument("--resume", action="store_true")
     args = ap.parse_args()
+    if args.from_json:
+        rows = [row for f in args.from_json for row in json.loads(Path(f).read_text())]
+        print(markdown(rows))
+        return
     table = []
     for cfg in args.configs:
         t0 = time.perf_counter()
         scenario = load_scenario(cfg)
         out = Path(args.out) / Path(cfg).stem
         result = reproduce(
-            scenario, out=out, workers=args.workers, paired=args.paired, progress=False
+            scenario,
+            out=out,
+            workers=args.workers,
+            paired=args.paired,
+            improved=args.controller,
+            resume=args.resume,
+            progress=False,
         )
         row = _row(Path(cfg).stem, result.results)
         row["seconds"] = time.perf_counter() - t0
         table.append(row)
         print(json.dumps(row), flush=True)
     print()
-    print(
-        "| world | open loop | paper | improved | paper vs open (b / c, p) | "
-        "improved vs paper (b / c, p) | torn (open / paper / improved) | paper's early "
-        "failures | bound | Table I test |"
-    )
-    print("| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |")
-    for r in table:
-        po, ip = r["paper_vs_open"], r["improved_vs_paper"]
-        torn = r["torn"]
-        bound = r["bound"]
-        b = bound["bound"]
-        print(
-            f"| {r['world']} | {r['open_loop']} | {r['paper']} | {r['improved']} | "
-            f"{po['b']} / {po['c']}, {po['p']:.2g} | {ip['b']} / {ip['c']}, {ip['p']:.2g} | "
-            f"{torn['open_loop']} / {torn['paper']} / {torn[r['improved_name']]} | "
-            f"{r['early_paper']} | {b} | {r['table1_test']:.0%} |"
-        )
+    print(markdown(table))
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
 

@@ -201,7 +201,7 @@ def test_the_shipped_harder_scenarios_load_and_differ_from_the_paper(name: str) 
 def test_the_control_table_holds_a_name_the_registry_checks() -> None:
     # The schema sits below the registry of controllers: it keeps the name, and whoever
     # runs the scenario checks it (tests/test_control.py, tests/test_protocol.py).
-    assert Scenario.default().control.controller == "paper-contact-radial"
+    assert Scenario.default().control.controller == "robust"
     assert scenario_from_dict(changed("control.controller", "servo-raw")).control.controller == (
         "servo-raw"
     )

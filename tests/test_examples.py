@@ -18,7 +18,7 @@ EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
         ("gain_schedules.py", []),
         (
             "closed_loop.py",
-            ["open loop:", "classifier: median belief", "paper:", "paper-contact-radial:"],
+            ["open loop:", "classifier: median belief", "paper:", "robust:"],
         ),
     ],
 )

@@ -172,7 +172,10 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
         assert isinstance(inner.schedule, RadialSchedule) == (spec.direction == "radial")
         assert ctl.name == name and inner.law == spec.law
         assert hasattr(ctl, "path_rate") == spec.recovery
-        assert inner.setpoint == (model.pulp_belief_ if spec.setpoint == "pulp_belief" else 0.5)
+        expected = {"pulp_belief": model.pulp_belief_, "half": 0.5}.get(
+            spec.setpoint if isinstance(spec.setpoint, str) else "", spec.setpoint
+        )
+        assert inner.setpoint == expected
         assert inner.contact_gain == spec.contact_gain
         assert (inner.force_estimate is not None) == (spec.contact_gain > 0.0)
     with pytest.raises(UnknownNameError, match="servo-side-normal"):
@@ -189,19 +192,18 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
 def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Path) -> None:
     results = json.loads((quick_run / "results.json").read_text())
     improved = results["improved"]
-    assert improved["controller"] == "paper-contact-radial"
+    assert improved["controller"] == "robust"
     assert improved["trials"] == results["closed_loop"]["trials"]
     vs = improved["vs_paper"]
     assert vs["b"] + vs["c"] <= improved["trials"]
-    assert "Closed-loop (paper-contact-radial)" in (quick_run / "tables.md").read_text()
+    assert "Closed-loop (robust)" in (quick_run / "tables.md").read_text()
 
 
 def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
     assert (
-        "The controller &#x27;paper-contact-radial&#x27;" in page
-        or "The controller 'paper-contact-radial'" in page
+        "The controller &#x27;robust&#x27;" in page or "The controller 'robust'" in page
     )
 
 

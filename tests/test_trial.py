@@ -86,6 +86,33 @@ def test_paper_mode_corrects_once_per_segment_and_ramps() -> None:
     np.testing.assert_allclose(rec.commanded[:, :3] - rec.nominal[:, :3], rec.offset)
 
 
+class Entering(Constant):
+    """A controller that takes an entry offset over the first segment (as ``robust`` does)."""
+
+    def __init__(self, entry: Any) -> None:
+        super().__init__((0.0, 0.0, 0.002))
+        self.entry = entry
+
+    def entry_offset(self, state: RobotState, start: np.ndarray) -> Any:
+        assert start.shape == (7,)
+        return self.entry
+
+
+def test_an_entry_offset_ramps_in_over_the_first_segment() -> None:
+    rec = run_trial(ENV, DMP, Entering(np.array([0.0, 0.0, 0.001])), seed=3, mode="paper")
+    first = rec.snapshot_ticks[0]
+    z = rec.offset[: first + 1, 2]
+    assert z[0] == 0.0 and np.all(np.diff(z) > 0.0) and z[-1] == pytest.approx(0.001)
+    # Then the first correction ramps from there to its own offset over the next segment.
+    assert rec.offset[rec.snapshot_ticks[1], 2] == pytest.approx(0.002)
+    # No entry offset (None) is the loop without one, to the bit.
+    none = run_trial(ENV, DMP, Entering(None), seed=3, mode="paper", controller_name="x")
+    plain = run_trial(ENV, DMP, Constant((0.0, 0.0, 0.002)), seed=3, controller_name="x")
+    assert _record_bytes(none) == _record_bytes(plain)
+    with pytest.raises(InvalidValueError, match="entry_offset"):
+        run_trial(ENV, DMP, Entering(np.array([np.nan, 0.0, 0.0])), seed=3, mode="paper")
+
+
 def test_continuous_mode_corrects_every_tick() -> None:
     ctl = Constant((0.001, 0.0, 0.0))
     rec = run_trial(ENV, DMP, ctl, seed=3, mode="continuous")

@@ -77,7 +77,8 @@ CONFIG = typer.Option(None, "--config", "-c", help="Scenario TOML (default: conf
 _CONTROLLER_NAMES = (
     "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
     "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
-    "paper-contact-radial-recover, paper-continuous-contact, servo-contact"
+    "paper-contact-radial-recover, robust, paper-continuous-contact, servo-contact, "
+    "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped"
 )
 """The names of edgecut.control.CONTROLLERS for --help, without importing the registry at
 startup (tests/test_protocol.py checks the two agree)."""
@@ -110,7 +111,7 @@ def reproduce(
         "--controller",
         help="Controller run beside the paper's on the same fruits (Table II's third row); "
         "'none' to skip; default: the scenario's \\[control] controller "
-        "(paper-contact-radial). "
+        "(robust). "
         f"Names: {_CONTROLLER_NAMES}.",
     ),
     robot: Path | None = arm.ROBOT,

@@ -313,7 +313,7 @@ class NominalConfig(_Model):
 class ControlConfig(_Model):
     """Which closed-loop controller the protocol runs beside the paper's."""
 
-    controller: str = "paper-contact-radial"
+    controller: str = "robust"
     """A name of :data:`edgecut.control.CONTROLLERS`: the improved controller that
     ``edgecut reproduce`` runs on the paper controller's fruits (Table II's third row), or
     ``"none"`` to run the paper's only. ``--controller`` on the command line overrides it.

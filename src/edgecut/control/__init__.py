@@ -3,6 +3,7 @@
 - :mod:`~edgecut.control.schedules`: the gain schedules :math:`K_t = 2 g d(t)`;
 - :mod:`~edgecut.control.feedback`: :class:`UncertaintyFeedback`, the correction law with
   its safety limits and the contact-aware belief;
+- :mod:`~edgecut.control.pi`: :class:`PIGains`, the asymmetric PI law on the belief;
 - :mod:`~edgecut.control.recovery`: :class:`PathRecovery`, backing the path off when caught;
 - :mod:`~edgecut.control.force`: the external force on the tool from the efforts;
 - :mod:`~edgecut.control.registry`: the named controllers (``--controller``).
@@ -14,10 +15,12 @@ from __future__ import annotations
 
 from edgecut.control.feedback import BeliefFilterLike, BeliefModel, UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.pi import PIGains
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.registry import (
     CONTROLLERS,
     ControllerSpec,
+    build_controller,
     check_scenario_controller,
     controller_spec,
     make_controller,
@@ -41,11 +44,13 @@ __all__ = [
     "ControllerSpec",
     "Frame",
     "GainSchedule",
+    "PIGains",
     "PathRecovery",
     "RadialSchedule",
     "SideNormalSchedule",
     "TwoPhaseSchedule",
     "UncertaintyFeedback",
+    "build_controller",
     "check_scenario_controller",
     "controller_spec",
     "jacobian_force_estimate",

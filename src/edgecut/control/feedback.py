@@ -60,6 +60,7 @@ import numpy as np
 import numpy.typing as npt
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
+from edgecut.control.pi import PIGains
 from edgecut.control.schedules import GainSchedule
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium.filters import _logit, _sigmoid
@@ -105,8 +106,9 @@ class UncertaintyFeedback:
             through the arm's Jacobian (:func:`jacobian_force_estimate`).
         n_joints: Number of joints the classifier was trained on.
         name: Name recorded in trial records.
-        law: ``"proportional"`` (the paper's) or ``"integral"`` (the boundary servo of the
-            module docstring).
+        law: ``"proportional"`` (the paper's), ``"integral"`` (the boundary servo of the
+            module docstring) or ``"pi"`` (the asymmetric PI law of
+            :mod:`edgecut.control.pi`, with ``pi``).
         rate: ``r`` (m/s), the integral law's speed at ``p = 1``; required by it.
         setpoint: ``p*``, the belief that gives no correction (default 0.5, the paper's), in
             (0, 1): the integral law steers to it; the proportional law's offset is
@@ -114,6 +116,8 @@ class UncertaintyFeedback:
         contact_gain: ``β`` (1/N) >= 0: log-odds added per newton of estimated external
             force along the schedule's direction (the contact-aware belief of the module
             docstring); needs ``force_estimate``. 0, the paper's, leaves it off.
+        pi: The gains of ``law="pi"`` (:class:`~edgecut.control.pi.PIGains`); required
+            by it and refused by the other laws.
 
     Raises:
         InvalidValueError: If the classifier has no ``proba_one``, a limit is out of range,
@@ -132,20 +136,26 @@ class UncertaintyFeedback:
         force_estimate: Callable[[RobotState], np.ndarray] | None = None,
         n_joints: int = 7,
         name: str = "paper",
-        law: Literal["proportional", "integral"] = "proportional",
+        law: Literal["proportional", "integral", "pi"] = "proportional",
         rate: float | None = None,
         setpoint: float = 0.5,
         contact_gain: float = 0.0,
+        pi: PIGains | None = None,
     ) -> None:
         self.setpoint = check_in_range(setpoint, "setpoint", 1e-6, 1.0 - 1e-6)
-        if law not in ("proportional", "integral"):
-            raise InvalidValueError(f"law must be 'proportional' or 'integral'; got {law!r}")
+        if law not in ("proportional", "integral", "pi"):
+            raise InvalidValueError(f"law must be 'proportional', 'integral' or 'pi'; got {law!r}")
         if law == "integral":
             if rate is None:
                 raise InvalidValueError("law='integral' needs rate (m/s); got None")
             rate = check_positive(rate, "rate")
+        if law == "pi" and not isinstance(pi, PIGains):
+            raise InvalidValueError(f"law='pi' needs pi=PIGains(...); got {type(pi).__name__}")
+        if law != "pi" and pi is not None:
+            raise InvalidValueError(f"pi gains are for law='pi'; got law={law!r}")
         self.law = law
         self.rate = rate
+        self.pi = pi
         if not callable(getattr(classifier, "proba_one", None)):
             raise InvalidValueError(
                 "classifier must have a proba_one(effort, time_index) method; got "
@@ -303,6 +313,13 @@ class UncertaintyFeedback:
         if self.law == "proportional":
             # |offset| <= gain: for the paper's set point 0.5 since p is in [0, 1], else clamped.
             offset = min(max(2.0 * gain * (p - self.setpoint), -gain), gain) * d
+        elif self.law == "pi":
+            assert self.pi is not None
+            t = float(state.t)
+            dt = 0.0 if self._last_t is None else t - self._last_t
+            self._last_t = t
+            s, self._s = self.pi.step(self._s, p - self.setpoint, dt, float(phase), gain)
+            offset = s * d
         else:
             t = float(state.t)
             dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
@@ -324,9 +341,25 @@ class UncertaintyFeedback:
         self._belief = p
         return offset.copy(), p
 
+    def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
+        """The offset (3,) the blade takes over the path's first segment, or ``None``.
+
+        Asked once by :func:`~edgecut.trial.trial_steps` in the paper's loop, before the
+        first correction: ``law="pi"`` with ``pi.entry_bias > 0`` moves the blade that far
+        away from the peel along the schedule's direction at the start pose, and starts
+        its integrator there. ``None`` for every other law (the paper's loop unchanged).
+        """
+        if self.law != "pi" or self.pi is None or self.pi.entry_bias <= 0.0:
+            return None
+        bias = min(self.pi.entry_bias, self.schedule.gain)
+        d = self._direction(0.0, state, np.asarray(start, dtype=np.float64))
+        self._s = bias
+        self._offset = bias * d
+        return self._offset.copy()
+
     def to_dict(self) -> dict[str, Any]:
-        """JSON-safe description of the controller's settings."""
-        return {
+        """JSON-safe description of the controller's settings (``pi`` only for that law)."""
+        out = {
             "name": self.name,
             "schedule": self.schedule.to_dict(),
             "filter": None if self.belief_filter is None else type(self.belief_filter).__name__,
@@ -338,3 +371,6 @@ class UncertaintyFeedback:
             "setpoint": self.setpoint,
             "contact_gain": self.contact_gain,
         }
+        if self.pi is not None:
+            out["pi"] = self.pi.to_dict()
+        return out

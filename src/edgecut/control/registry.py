@@ -7,6 +7,7 @@ campaign builds its own). The paper's controller is ``"paper"``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import threading
 from collections.abc import Sequence
@@ -18,6 +19,7 @@ import numpy as np
 from edgecut.config import Scenario
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.pi import PIGains
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
     GainSchedule,
@@ -38,6 +40,7 @@ if TYPE_CHECKING:
 __all__ = [
     "CONTROLLERS",
     "ControllerSpec",
+    "build_controller",
     "check_scenario_controller",
     "controller_spec",
     "make_controller",
@@ -54,7 +57,8 @@ class ControllerSpec:
         name: The name (``--controller``).
         description: One line for ``--help`` and the report.
         mode: Trial mode, ``"paper"`` (24 segments) or ``"continuous"`` (every tick).
-        law: ``"proportional"`` (the paper's) or ``"integral"`` (boundary servo).
+        law: ``"proportional"`` (the paper's), ``"integral"`` (boundary servo) or ``"pi"``
+            (the asymmetric PI law of :mod:`edgecut.control.pi`, with ``pi``).
         rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
         direction: ``"paper"`` (toward the centre, then up), ``"side_normal"`` or
@@ -64,23 +68,84 @@ class ControllerSpec:
             the belief stays 0.35 above the set point for 0.2 s; two tries, 1 mm each).
         setpoint: The belief that gives no correction: ``"half"`` (0.5, the paper's premise)
             or ``"pulp_belief"`` (the classifier's median belief on successful training
-            trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`).
+            trials, :attr:`~edgecut.medium.MediumClassifier.pulp_belief_`), or a number in
+            (0, 1).
         contact_gain: Log-odds per newton of estimated external force along the correction's
             direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
             0 leaves it off.
+        pi: The gains of ``law="pi"``.
     """
 
     name: str
     description: str
     mode: Mode = "paper"
-    law: Literal["proportional", "integral"] = "proportional"
+    law: Literal["proportional", "integral", "pi"] = "proportional"
     rate: float | None = None
     filter_time_constant: float | None = None
     direction: Literal["paper", "side_normal", "radial"] = "paper"
-    setpoint: Literal["half", "pulp_belief"] = "half"
+    setpoint: Literal["half", "pulp_belief"] | float = "half"
     recovery: bool = False
     contact_gain: float = 0.0
+    pi: PIGains | None = None
 
+
+ROBUST = ControllerSpec(
+    "robust",
+    "the asymmetric PI law on the contact-aware belief along the boundary normal, one "
+    "correction per segment, with an entry bias and an end-of-path cap (docs/control.md)",
+    # Found by CMA-ES on the posterior ensemble (scripts/tune_controller.py), the entry and
+    # the end cap then set on the same tuning fruits (docs/control.md, "The robust
+    # controller"); none of the fruits or worlds it is compared on afterwards.
+    contact_gain=0.461,
+    direction="radial",
+    law="pi",
+    setpoint=0.665,
+    pi=PIGains(
+        back_gain=0.00566,
+        approach_gain=0.00417,
+        back_rate=0.141,
+        approach_rate=0.0419,
+        end_cap=0.008,
+        end_phase=0.9,
+        entry_bias=0.002,
+        entry_phase=0.1,
+    ),
+)
+"""The robust controller: issue 17's; ``configs/paper.toml`` names it beside the paper's."""
+
+assert ROBUST.pi is not None
+_ROBUST_ABLATION = (
+    dataclasses.replace(
+        ROBUST,
+        name="robust-no-contact",
+        description="robust without the contact-aware term (the classifier's belief alone)",
+        contact_gain=0.0,
+    ),
+    dataclasses.replace(
+        ROBUST,
+        name="robust-paper-axes",
+        description="robust along the paper's two axes instead of the boundary normal",
+        direction="paper",
+    ),
+    dataclasses.replace(
+        ROBUST,
+        name="robust-no-integral",
+        description="robust without the integral term (an asymmetric proportional law)",
+        pi=dataclasses.replace(ROBUST.pi, back_rate=0.0, approach_rate=0.0),
+    ),
+    dataclasses.replace(
+        ROBUST,
+        name="robust-no-entry",
+        description="robust without the entry bias and the entry phase",
+        pi=dataclasses.replace(ROBUST.pi, entry_bias=0.0, entry_phase=0.0),
+    ),
+    dataclasses.replace(
+        ROBUST,
+        name="robust-uncapped",
+        description="robust without the end-of-path cap",
+        pi=dataclasses.replace(ROBUST.pi, end_cap=0.01),
+    ),
+)
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     c.name: c
@@ -174,6 +239,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             direction="radial",
             recovery=True,
         ),
+        ROBUST,
         ControllerSpec(
             "paper-continuous-contact",
             "the paper's law at every tick on the contact-aware belief",
@@ -190,6 +256,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             setpoint="pulp_belief",
             contact_gain=0.5,
         ),
+        *_ROBUST_ABLATION,
     )
 }
 """The controllers :func:`make_controller` builds, by name."""
@@ -257,7 +324,37 @@ def make_controller(
         UnknownNameError: If ``name`` is not a controller; the message lists those there are.
         InvalidValueError: If a radial controller is asked for without ``center``.
     """
-    spec = controller_spec(name)
+    return build_controller(
+        controller_spec(name),
+        classifier,
+        toward_center,
+        gain=gain,
+        switch=switch,
+        control_dt=control_dt,
+        arm=arm,
+        center=center,
+        tool_point=tool_point,
+    )
+
+
+def build_controller(
+    spec: ControllerSpec,
+    classifier: dict[str, Any],
+    toward_center: Sequence[float],
+    gain: float = 0.01,
+    switch: float = 0.5,
+    control_dt: float = 0.01,
+    arm: ArmModel | None = None,
+    center: Sequence[float] | None = None,
+    tool_point: Sequence[float] | None = None,
+) -> UncertaintyFeedback | PathRecovery:
+    """Build the controller ``spec`` describes: :func:`make_controller` for any spec.
+
+    For a controller not in :data:`CONTROLLERS`, e.g. a variant with other gains
+    (``dataclasses.replace(controller_spec("robust"), contact_gain=1.0)``), as a policy
+    search builds them. The arguments after ``spec`` are :func:`make_controller`'s.
+    """
+    name = spec.name
     model = MediumClassifier.from_dict(classifier)
     schedule: GainSchedule
     if spec.direction == "side_normal":
@@ -280,7 +377,9 @@ def make_controller(
         step = control_dt if spec.mode == "continuous" else 1.0
         belief_filter = LogOddsFilter(spec.filter_time_constant / step)
     setpoint = 0.5
-    if spec.setpoint == "pulp_belief":
+    if not isinstance(spec.setpoint, str):
+        setpoint = float(spec.setpoint)
+    elif spec.setpoint == "pulp_belief":
         if model.pulp_belief_ is None:
             raise InvalidValueError(
                 f"controller {name!r} steers to the classifier's pulp_belief, which this "
@@ -296,6 +395,7 @@ def make_controller(
         rate=spec.rate,
         setpoint=setpoint,
         contact_gain=spec.contact_gain,
+        pi=spec.pi,
         force_estimate=(
             jacobian_force_estimate(arm if arm is not None else _pr2_arm())
             if spec.contact_gain > 0.0

@@ -249,6 +249,18 @@ def trial_steps(
     ramp_from = np.zeros(3)
     ramp_to = np.zeros(3)
     ramp_start, ramp_end = 0, 1
+    # A controller may take an entry offset over the first segment, before its first
+    # correction (the robust controller's entry bias); the paper's takes none.
+    entry = getattr(controller, "entry_offset", None) if mode == "paper" else None
+    if entry is not None:
+        first = entry(state, start)
+        if first is not None:
+            first = np.asarray(first, dtype=np.float64)
+            if first.shape != (3,) or not np.all(np.isfinite(first)):
+                raise InvalidValueError(
+                    f"controller entry_offset must be a finite (3,) offset; got {first!r}"
+                )
+            ramp_to, ramp_end = first, max(boundaries[0], 1)
     # The ticks up to the next event (a segment's end, where the paper's controller acts,
     # or the trial's end) do not depend on their states: they are planned first, then run,
     # in one call of ``step_many`` for a robot that has it (the simulator), else tick by
