@@ -15,7 +15,7 @@ the tool estimated from the efforts through the arm's Jacobian at every tick), a
 of ``paper-contact-radial`` (the contact-aware belief and the correction along the edge's
 direction to the fruit's centre), and the tick of ``robust``, the improved controller (the
 same belief and direction, the asymmetric PI law with its entry and end-of-path limits), as
-``build_controller`` builds it.
+``make_controller`` builds it.
 
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).

@@ -39,8 +39,8 @@ from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import load_scenario
 from edgecut.control import (
     PIGains,
-    build_controller,
     controller_spec,
+    make_controller,
     scenario_radial,
 )
 from edgecut.control.registry import ROBUST
@@ -106,7 +106,7 @@ def _evaluate(
     counts: dict[str, Counter] = {}
     for name, scenario, classifier in worlds:
         factory = functools.partial(
-            build_controller,
+            make_controller,
             spec,
             classifier,
             (-scenario_radial(scenario)).tolist(),

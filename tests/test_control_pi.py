@@ -15,8 +15,8 @@ from edgecut.control import (
     PIGains,
     TwoPhaseSchedule,
     UncertaintyFeedback,
-    build_controller,
     controller_spec,
+    make_controller,
 )
 from edgecut.exceptions import InvalidValueError
 
@@ -146,7 +146,7 @@ def test_robust_is_registered_and_the_papers_controller_is_unchanged() -> None:
     )
 
 
-def test_build_controller_takes_a_spec_outside_the_registry() -> None:
+def test_make_controller_takes_a_spec_outside_the_registry() -> None:
     import dataclasses
 
     from edgecut.medium import MediumClassifier, SnapshotDataset
@@ -158,7 +158,7 @@ def test_build_controller_takes_a_spec_outside_the_registry() -> None:
         MediumClassifier().fit_dataset(SnapshotDataset(snaps, labels, np.arange(20))).to_dict()
     )
     spec = dataclasses.replace(controller_spec("robust"), name="variant", setpoint=0.3)
-    ctl = build_controller(spec, classifier_json, [0.0, 1.0, 0.0], center=[0.68, -0.06, -0.28])
+    ctl = make_controller(spec, classifier_json, [0.0, 1.0, 0.0], center=[0.68, -0.06, -0.28])
     assert isinstance(ctl, UncertaintyFeedback)
     assert ctl.setpoint == 0.3 and ctl.law == "pi"
     assert spec.pi is not None and ctl.to_dict()["pi"]["back_rate"] == spec.pi.back_rate

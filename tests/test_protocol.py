@@ -202,9 +202,7 @@ def test_improved_controller_runs_on_the_paper_controllers_fruits(quick_run: Pat
 def test_the_report_has_a_page_for_the_improved_controller(quick_run: Path) -> None:
     page = (quick_run / "report.html").read_text()
     assert "Beyond the paper" in page
-    assert (
-        "The controller &#x27;robust&#x27;" in page or "The controller 'robust'" in page
-    )
+    assert "The controller &#x27;robust&#x27;" in page or "The controller 'robust'" in page
 
 
 def test_the_command_line_lists_every_named_controller() -> None:

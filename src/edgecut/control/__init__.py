@@ -20,7 +20,6 @@ from edgecut.control.recovery import PathRecovery
 from edgecut.control.registry import (
     CONTROLLERS,
     ControllerSpec,
-    build_controller,
     check_scenario_controller,
     controller_spec,
     make_controller,
@@ -50,7 +49,6 @@ __all__ = [
     "SideNormalSchedule",
     "TwoPhaseSchedule",
     "UncertaintyFeedback",
-    "build_controller",
     "check_scenario_controller",
     "controller_spec",
     "jacobian_force_estimate",

@@ -40,7 +40,6 @@ if TYPE_CHECKING:
 __all__ = [
     "CONTROLLERS",
     "ControllerSpec",
-    "build_controller",
     "check_scenario_controller",
     "controller_spec",
     "make_controller",
@@ -291,7 +290,7 @@ def controller_spec(name: str) -> ControllerSpec:
 
 
 def make_controller(
-    name: str,
+    name: str | ControllerSpec,
     classifier: dict[str, Any],
     toward_center: Sequence[float],
     gain: float = 0.01,
@@ -307,7 +306,10 @@ def make_controller(
     of a campaign builds its own controller from the classifier's JSON.
 
     Args:
-        name: A key of :data:`CONTROLLERS`.
+        name: A key of :data:`CONTROLLERS`, or a :class:`ControllerSpec` outside the
+            registry, e.g. a variant with other gains
+            (``dataclasses.replace(controller_spec("robust"), contact_gain=1.0)``), as a
+            policy search builds them.
         classifier: :meth:`MediumClassifier.to_dict` of the trained classifier.
         toward_center: Horizontal direction (3,) from the segment's rim to the fruit's axis.
         gain: Gain ``g`` (m).
@@ -324,36 +326,7 @@ def make_controller(
         UnknownNameError: If ``name`` is not a controller; the message lists those there are.
         InvalidValueError: If a radial controller is asked for without ``center``.
     """
-    return build_controller(
-        controller_spec(name),
-        classifier,
-        toward_center,
-        gain=gain,
-        switch=switch,
-        control_dt=control_dt,
-        arm=arm,
-        center=center,
-        tool_point=tool_point,
-    )
-
-
-def build_controller(
-    spec: ControllerSpec,
-    classifier: dict[str, Any],
-    toward_center: Sequence[float],
-    gain: float = 0.01,
-    switch: float = 0.5,
-    control_dt: float = 0.01,
-    arm: ArmModel | None = None,
-    center: Sequence[float] | None = None,
-    tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery:
-    """Build the controller ``spec`` describes: :func:`make_controller` for any spec.
-
-    For a controller not in :data:`CONTROLLERS`, e.g. a variant with other gains
-    (``dataclasses.replace(controller_spec("robust"), contact_gain=1.0)``), as a policy
-    search builds them. The arguments after ``spec`` are :func:`make_controller`'s.
-    """
+    spec = name if isinstance(name, ControllerSpec) else controller_spec(name)
     name = spec.name
     model = MediumClassifier.from_dict(classifier)
     schedule: GainSchedule
