@@ -292,3 +292,33 @@ def test_step_many_is_step_per_row_and_stops_at_the_first_failure() -> None:
         env.step_many(np.vstack([targets[0], np.full(7, np.nan)]))
     with pytest.raises(ShapeError, match=r"shape \(r, 7\)"):
         env.step_many(targets[0])
+
+
+class NoTruth:
+    """The simulator seen as a robot that judges nothing (a real arm): no outcome, no truth."""
+
+    def __init__(self, env: CuttingEnv) -> None:
+        self.env = env
+        self.arm = env.arm
+        self.control_dt = env.control_dt
+        self.events: list[dict[str, Any]] = []
+
+    def reset(self, seed: int) -> RobotState:
+        self.events = [{"t": 0.0, "what": "robot_ready"}]
+        return self.env.reset(seed=seed)
+
+    def step(self, q_target: np.ndarray) -> RobotState:
+        state = self.env.step(q_target)
+        if len(self.events) == 1 and state.t > 0.3:
+            self.events.append({"t": float(state.t), "what": "bad_tick"})
+        return state
+
+
+def test_a_robot_that_judges_nothing_gives_an_unknown_outcome_and_its_events() -> None:
+    ctl = AbortAfter(1000)
+    ctl.events.append({"t": 0.2, "what": "controller_note"})
+    rec = run_trial(NoTruth(ENV), DMP, ctl, seed=3)
+    assert rec.outcome == "unknown" and rec.label == "unknown"
+    assert "no outcome" in rec.reason
+    # The robot's events and the controller's, in time order.
+    assert [e["what"] for e in rec.events] == ["robot_ready", "controller_note", "bad_tick"]

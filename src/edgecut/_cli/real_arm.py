@@ -72,8 +72,7 @@ def run_robot_trial(
             :data:`OUTCOMES`); ``None`` leaves it ``unknown``.
         **kwargs: Passed to :func:`~edgecut.trial.run_trial`.
     """
-    rec = run_trial(robot, dmp, controller, seed=seed, **kwargs)
-    rec.events.extend(robot.events)
+    rec = run_trial(robot, dmp, controller, seed=seed, **kwargs)  # records robot.events
     if rec.outcome == UNKNOWN_OUTCOME:
         kind = label(rec) if label is not None else UNKNOWN_OUTCOME
         if kind not in OUTCOMES:

@@ -21,7 +21,11 @@ from edgecut.exceptions import InvalidValueError, ShapeError
 if TYPE_CHECKING:
     from edgecut.robot.arm import ArmModel
 
-__all__ = ["Pose", "Robot", "RobotState", "StateBlock", "rotation_matrix"]
+__all__ = ["Pose", "Robot", "RobotState", "StateBlock", "UNKNOWN_OUTCOME", "rotation_matrix"]
+
+#: The outcome of a trial on a robot that judges nothing (a real arm without ground truth):
+#: not known until a person labels it, and never taken for a success.
+UNKNOWN_OUTCOME = "unknown"
 
 #: How far from 1 a quaternion's norm may be before :class:`Pose` refuses it (it is then
 #: renormalised exactly); catches (x, y, z, w) mix-ups and unnormalised interpolation.

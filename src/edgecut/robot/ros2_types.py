@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 
 from edgecut.exceptions import EdgecutError
+from edgecut.robot.base import UNKNOWN_OUTCOME
 from edgecut.robot.ros2_cdr import MalformedMessage, decode_string
 
 __all__ = [
@@ -24,8 +25,7 @@ __all__ = [
     "Tick",
 ]
 
-UNKNOWN_OUTCOME = "unknown"
-"""The outcome of a real arm's trial that nobody has labelled."""
+# UNKNOWN_OUTCOME (edgecut.robot.base): the outcome of a real arm's trial nobody labelled.
 
 CONNECT_TIMEOUT = 15.0
 """Seconds :meth:`Ros2Robot.reset` waits for the arm (or serve-sim) to answer."""

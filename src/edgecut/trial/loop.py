@@ -14,6 +14,7 @@ import numpy.typing as npt
 
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot import Pose, Robot, RobotState
+from edgecut.robot.base import UNKNOWN_OUTCOME as UNKNOWN
 from edgecut.trial.record import Recorder, TrialRecord, label_of
 
 __all__ = [
@@ -367,9 +368,24 @@ def trial_steps(
         outcome_obj = getattr(robot, "outcome", None)
     else:
         outcome_obj = finish(Pose.from_array(nominal))
-    kind = getattr(outcome_obj, "kind", "success")
     arrays = rec.arrays()
+    if outcome_obj is None:
+        # A robot that judges nothing (a real arm without ground truth): the outcome is not
+        # known until a person says it, never assumed to be a success.
+        kind, label = UNKNOWN, UNKNOWN
+        outcome_time = float(arrays["t"][-1])
+        reason = "the robot reported no outcome; label the trial (edgecut run --robot asks)"
+    else:
+        kind = str(outcome_obj.kind)
+        label = UNKNOWN if kind == UNKNOWN else label_of(kind)
+        outcome_time = float(getattr(outcome_obj, "time", arrays["t"][-1]))
+        reason = str(getattr(outcome_obj, "reason", ""))
+    # The controller's interventions and the robot's own (a real arm's refused messages,
+    # bad ticks and abort), in the order they happened.
     events = list(getattr(controller, "events", []))
+    robot_events = list(getattr(robot, "events", []))
+    if robot_events:
+        events = sorted(events + robot_events, key=lambda e: float(e.get("t", 0.0)))
     clipped = int(getattr(robot, "clipped_targets", 0))
     if clipped:
         events.append({"t": float(arrays["t"][-1]), "what": "clipped_targets", "count": clipped})
@@ -381,9 +397,9 @@ def trial_steps(
         snapshot_ticks=snapshot_ticks,
         snapshots=snapshots,
         outcome=kind,
-        outcome_time=float(getattr(outcome_obj, "time", arrays["t"][-1])),
-        reason=str(getattr(outcome_obj, "reason", "")),
-        label=label_of(kind),
+        outcome_time=outcome_time,
+        reason=reason,
+        label=label,
         events=events,
         config_hash=str(getattr(getattr(robot, "scenario", None), "config_hash", lambda: "")()),
         **arrays,
