@@ -322,3 +322,28 @@ def test_a_robot_that_judges_nothing_gives_an_unknown_outcome_and_its_events() -
     assert "no outcome" in rec.reason
     # The robot's events and the controller's, in time order.
     assert [e["what"] for e in rec.events] == ["robot_ready", "controller_note", "bad_tick"]
+
+
+def test_the_closed_loop_on_an_arm_runs_both_controllers_on_the_same_fruits_and_resumes(
+    tmp_path: Any,
+) -> None:
+    from edgecut._cli.real_arm import closed_loop_on_robot, closed_loop_summary
+    from edgecut.medium import MediumClassifier, SnapshotDataset
+
+    rng = np.random.default_rng(0)
+    labels = np.array(["peel" if i % 2 else "pulp" for i in range(20)])
+    snaps = rng.normal(0.0, 1.0, (20, 24, 7)) + (labels == "peel")[:, None, None]
+    clf = MediumClassifier().fit_dataset(SnapshotDataset(snaps, labels, np.arange(20))).to_dict()
+    said: list[str] = []
+    args = (ENV, SCENARIO, TrialSpec.from_scenario(SCENARIO).dmp_dict, clf, ["paper", "robust"], 2)
+    runs = closed_loop_on_robot(*args, tmp_path / "store", label=None, echo=said.append)
+    assert [r.seed for r in runs["paper"]] == [r.seed for r in runs["robust"]]
+    assert [r.controller for r in runs["robust"]] == ["robust", "robust"]
+    assert len(said) == 4
+    assert sorted(p.name for p in (tmp_path / "store").iterdir()) == ["closed_loop", "improved"]
+    again = closed_loop_on_robot(*args, tmp_path / "store", label=None, echo=said.append)
+    assert len(said) == 4  # resumed: nothing run again
+    assert [r.outcome for r in again["robust"]] == [r.outcome for r in runs["robust"]]
+    lines = closed_loop_summary(runs)
+    assert lines[0].startswith("closed loop on the arm, paper: ")
+    assert "McNemar exact p" in lines[-1]

@@ -2,10 +2,11 @@
 
 The same loop (:func:`edgecut.trial.run_trial`) drives a :class:`~edgecut.robot.ros2.Ros2Robot`
 instead of the simulator, one trial at a time in this process (an arm is one arm: no
-workers). :func:`run_robot_trial` adds what the loop does not know of a real arm to the
-record: the robot's events (bad ticks, refused messages, the abort) and, for a trial no
-simulator judged, the outcome ``unknown`` with the label ``unknown`` (or what the person
-at the arm says it was), never a label guessed from nothing.
+workers). The loop records the robot's events (bad ticks, refused messages, the abort)
+and gives a trial no simulator judged the outcome ``unknown``; :func:`run_robot_trial`
+adds what the person at the arm says it was, never a label guessed from nothing.
+:func:`closed_loop_on_robot` runs the paper's controller and the improved one on the same
+fruits, as ``edgecut reproduce`` does in the simulator.
 """
 
 from __future__ import annotations
@@ -21,6 +22,8 @@ from edgecut.trial import Correction, MotionPrimitive, TrialRecord, label_of, ru
 
 __all__ = [
     "OUTCOMES",
+    "closed_loop_on_robot",
+    "closed_loop_summary",
     "collect_on_robot",
     "open_robot",
     "reproduce_on_robot",
@@ -146,22 +149,10 @@ def collect_command(
     robot_path: Path, spec: Any, n: int, out: Path, resume: bool
 ) -> list[TrialRecord]:
     """The body of ``edgecut collect --robot FILE``."""
-    import sys
-
     import typer
 
     robot = open_robot(robot_path, spec.scenario)
-    ask = None
-    if not robot.has_ground_truth and sys.stdin.isatty():
-
-        def ask(rec: TrialRecord) -> str:
-            return str(
-                typer.prompt(
-                    f"seed {rec.seed}: what happened? ({', '.join(OUTCOMES)})",
-                    default=UNKNOWN_OUTCOME,
-                )
-            )
-
+    ask = _terminal_label(robot)
     try:
         return collect_on_robot(robot, spec, n, out, resume=resume, label=ask, echo=typer.echo)
     finally:
@@ -176,15 +167,15 @@ def reproduce_on_robot(
     The nominal DMP (on the scenario's demonstration) and the open-loop dataset run on the
     arm, each trial stored in ``out/store/<stage>``; Table I is computed on the dataset
     when every trial has a label, and the classifier written to ``out/classifier.json``;
-    the closed-loop stage with the paper's controller then runs on the arm. Without
-    labels (a real arm and nobody at a terminal) the run stops after the dataset and says
-    how to label it.
+    the closed-loop stage then runs on the arm: the paper's controller, and the scenario's
+    ``[control] controller`` (``robust`` by default) on the same fruits, with McNemar's
+    exact test between them. Without labels (a real arm and nobody at a terminal) the run
+    stops after the dataset and says how to label it. The paired stage, the ablation and
+    the report stay simulator-only.
     """
     import typer
 
     from edgecut.campaign import TrialSpec
-    from edgecut.control import make_controller, scenario_radial
-    from edgecut.dmp import CartesianDMP
     from edgecut.medium import SnapshotDataset, paper_protocol
     from edgecut.protocol import PAPER_SIZES, QUICK_SIZES, stage_seed
 
@@ -212,36 +203,123 @@ def reproduce_on_robot(
     )
     res.model.save(out / "classifier.json")
     typer.echo(res.table_markdown())
-    ctl = make_controller(
-        "paper",
-        res.model.to_dict(),
-        (-scenario_radial(scenario)).tolist(),
-        control_dt=scenario.physics.control_dt,
-        center=list(scenario.fruit.center),
-    )
+    improved = scenario.control.controller
+    names = ["paper"] + ([improved] if improved not in ("none", "paper") else [])
     robot = open_robot(robot_path, scenario)
-    dmp = CartesianDMP.from_dict(base.dmp_dict)
-    from edgecut.campaign import trial_seed
-    from edgecut.store import TrialStore
-
-    spec = TrialSpec(scenario, base.dmp_dict, None, seed=stage_seed(seed, "closed_loop"))
-    store = TrialStore(
-        out / "store" / "closed_loop",
-        config_hash=scenario.config_hash(),
-        campaign=spec.description(),
-    )
     try:
-        wins = 0
-        for i in range(sizes.closed_loop):
-            if i in store.indices():
-                continue
-            rec = run_robot_trial(
-                robot, dmp, ctl, seed=trial_seed(spec.campaign_seed, i), controller_name="paper"
-            )
-            store.write(i, rec)
-            wins += rec.outcome == "success"
-            typer.echo(f"closed loop {i}: {_summary(rec)}")
+        runs = closed_loop_on_robot(
+            robot,
+            scenario,
+            base.dmp_dict,
+            res.model.to_dict(),
+            names,
+            sizes.closed_loop,
+            out / "store",
+            label=_terminal_label(robot),
+            echo=typer.echo,
+        )
     finally:
         robot.close()
-    rate = wins / sizes.closed_loop if sizes.closed_loop else math.nan
-    typer.echo(f"closed loop on the arm: {wins} of {sizes.closed_loop} successes ({rate:.0%})")
+    for line in closed_loop_summary(runs):
+        typer.echo(line)
+
+
+def _terminal_label(robot: Any) -> Callable[[TrialRecord], str] | None:
+    """Ask the person at a terminal what happened, for an arm without ground truth."""
+    import sys
+
+    import typer
+
+    if robot.has_ground_truth or not sys.stdin.isatty():
+        return None
+
+    def ask(rec: TrialRecord) -> str:
+        return str(
+            typer.prompt(
+                f"seed {rec.seed}: what happened? ({', '.join(OUTCOMES)})",
+                default=UNKNOWN_OUTCOME,
+            )
+        )
+
+    return ask
+
+
+def closed_loop_on_robot(
+    robot: Any,
+    scenario: Any,
+    dmp_dict: dict[str, Any],
+    classifier: dict[str, Any],
+    names: list[str],
+    n: int,
+    store_root: Path,
+    *,
+    label: Callable[[TrialRecord], str] | None,
+    echo: Callable[[str], None],
+) -> dict[str, list[TrialRecord]]:
+    """Each controller of ``names`` on the same ``n`` fruits (Table II's rows), on the arm.
+
+    The paper's controller is stored in ``store_root/closed_loop``, any other in
+    ``store_root/improved`` (as ``edgecut reproduce`` stores them); a trial already there is
+    read, not run again (resume). Returns each controller's records, in fruit order.
+    """
+    from edgecut.campaign import TrialSpec, trial_seed
+    from edgecut.control import controller_spec, make_controller, scenario_radial
+    from edgecut.dmp import CartesianDMP
+    from edgecut.protocol import stage_seed
+    from edgecut.store import TrialStore
+
+    dmp = CartesianDMP.from_dict(dmp_dict)
+    seed = stage_seed(scenario.seed, "closed_loop")
+    runs: dict[str, list[TrialRecord]] = {}
+    for name in names:
+        cspec = controller_spec(name)
+        ctl = make_controller(
+            name,
+            classifier,
+            (-scenario_radial(scenario)).tolist(),
+            control_dt=scenario.physics.control_dt,
+            center=list(scenario.fruit.center),
+        )
+        spec = TrialSpec(scenario, dmp_dict, None, mode=cspec.mode, seed=seed, controller_name=name)
+        stage = "closed_loop" if name == "paper" else "improved"
+        store = TrialStore(
+            store_root / stage, config_hash=scenario.config_hash(), campaign=spec.description()
+        )
+        done = set(store.indices())
+        records = []
+        for i in range(n):
+            if i in done:
+                records.append(store.read(i))
+                continue
+            rec = run_robot_trial(
+                robot, dmp, ctl, seed=trial_seed(seed, i), mode=cspec.mode,
+                controller_name=name, label=label,
+            )  # fmt: skip
+            store.write(i, rec)
+            echo(f"{name} {i}: {_summary(rec)}")
+            records.append(rec)
+        runs[name] = records
+    return runs
+
+
+def closed_loop_summary(runs: dict[str, list[TrialRecord]]) -> list[str]:
+    """One line per controller (successes of all its stored trials), and the paired test."""
+    from edgecut.protocol import mcnemar_paired
+
+    lines = []
+    for name, recs in runs.items():
+        wins = sum(r.outcome == "success" for r in recs)
+        unknown = sum(r.outcome == UNKNOWN_OUTCOME for r in recs)
+        rate = wins / len(recs) if recs else math.nan
+        extra = f"; {unknown} not labelled" if unknown else ""
+        lines.append(
+            f"closed loop on the arm, {name}: {wins} of {len(recs)} successes ({rate:.0%}){extra}"
+        )
+    names = list(runs)
+    if len(names) == 2 and runs[names[0]] and len(runs[names[0]]) == len(runs[names[1]]):
+        m = mcnemar_paired(runs[names[0]], runs[names[1]])
+        lines.append(
+            f"{names[1]} against {names[0]} on the same fruits: {m['b']} / {m['c']} discordant "
+            f"pairs, McNemar exact p = {m['p']:.2g}"
+        )
+    return lines
