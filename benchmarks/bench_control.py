@@ -37,6 +37,7 @@ from edgecut.control import (
     RadialSchedule,
     TwoPhaseSchedule,
     UncertaintyFeedback,
+    controller_spec,
     jacobian_force_estimate,
 )
 from edgecut.medium import LogOddsFilter, MediumClassifier
@@ -80,30 +81,27 @@ def main() -> None:
         contact_gain=0.5,
         force_estimate=jacobian_force_estimate(pr2_right_arm()),  # its own model, as in a trial
     )
-    # The improved controller as make_controller builds it: the centre 60 mm from the tool.
-    radial = UncertaintyFeedback(
-        clf,
-        RadialSchedule(
+
+    def toward_centre() -> RadialSchedule:
+        """The boundary normal as make_controller builds it: the centre 60 mm from the tool."""
+        return RadialSchedule(
             start.position + np.array([0.0, 0.06, -0.02]),
             gain=0.01,
             tool_point=[0.06, 0.0, -0.008],
-        ),
+        )
+
+    radial = UncertaintyFeedback(
+        clf,
+        toward_centre(),
         contact_gain=0.5,
         force_estimate=jacobian_force_estimate(pr2_right_arm()),
     )
-
     # The robust controller with the registry's gains (controller_spec("robust")).
-    from edgecut.control import controller_spec
-
     spec = controller_spec("robust")
     assert isinstance(spec.pi, PIGains) and not isinstance(spec.setpoint, str)
     robust = UncertaintyFeedback(
         clf,
-        RadialSchedule(
-            start.position + np.array([0.0, 0.06, -0.02]),
-            gain=0.01,
-            tool_point=[0.06, 0.0, -0.008],
-        ),
+        toward_centre(),
         contact_gain=spec.contact_gain,
         force_estimate=jacobian_force_estimate(pr2_right_arm()),
         law="pi",
