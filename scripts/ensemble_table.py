@@ -11,7 +11,8 @@ Usage:
     python scripts/ensemble_table.py configs/calibrated/world-*.toml --paired 100 \
         --workers 2 --out /tmp/ensemble [--controller robust] [--resume] [--json table.json]
 
-``--from-json A.json B.json`` prints the table of earlier runs. ``--controller`` names
+``--from-json A.json B.json`` prints the table of earlier runs (``--figure F.png`` also
+draws it). ``--controller`` names
 the improved controller (default: each scenario's ``[control] controller``); ``--resume``
 keeps the trials already in ``--out`` (the same seeds give the same trials, so a second
 controller on the same worlds runs only its own).
@@ -77,6 +78,41 @@ def markdown(table: list[dict]) -> str:
     return "\n".join(lines)
 
 
+def figure(table: list[dict], path: str) -> None:
+    """Successes per world (Wilson 95 % intervals) of the three controllers, and the bound."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    fig, ax = plt.subplots(figsize=(10, 3.8))
+    x = np.arange(len(table))
+    for k, (key, label) in enumerate(
+        (("open_loop", "open loop"), ("paper", "paper's"), ("improved", "improved"))
+    ):
+        rates, lo, hi = [], [], []
+        for r in table:
+            n = r["n"]
+            a, b = wilson_interval(r[key], n)
+            rates.append(r[key] / n)
+            lo.append(r[key] / n - a)
+            hi.append(b - r[key] / n)
+        name = table[0]["improved_name"] if key == "improved" else label
+        ax.errorbar(x + (k - 1) * 0.22, rates, yerr=[lo, hi], fmt="o", capsize=3, label=name)
+    ax.scatter(
+        x, [r["bound"]["bound"] / r["n"] for r in table], marker="_", s=400, c="k",
+        label="success bound",
+    )  # fmt: skip
+    ax.set_xticks(x, [r["world"].replace("harder_", "h:") for r in table], rotation=30)
+    ax.set_ylabel("success rate")
+    ax.set_ylim(0, 1)
+    ax.legend(loc="lower right", ncols=4, fontsize=8)
+    ax.grid(axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("configs", nargs="*")
@@ -91,11 +127,14 @@ def main() -> None:
     ap.add_argument("--out", default="/tmp/ensemble")
     ap.add_argument("--json", default=None)
     ap.add_argument("--controller", default=None)
+    ap.add_argument("--figure", default=None, help="Also draw the table as a PNG figure.")
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args()
     if args.from_json:
         rows = [row for f in args.from_json for row in json.loads(Path(f).read_text())]
         print(markdown(rows))
+        if args.figure:
+            figure(rows, args.figure)
         return
     table = []
     for cfg in args.configs:
@@ -117,6 +156,8 @@ def main() -> None:
         print(json.dumps(row), flush=True)
     print()
     print(markdown(table))
+    if args.figure:
+        figure(table, args.figure)
     if args.json:
         Path(args.json).write_text(json.dumps(table, indent=1) + "\n")
 
