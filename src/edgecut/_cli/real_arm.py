@@ -84,7 +84,7 @@ def run_robot_trial(
             rec.events.append({"t": float(rec.t[-1]), "what": "labelled", "outcome": kind})
             rec.reason = f"labelled {kind} by the operator"
         rec.outcome = kind
-        rec.label = UNKNOWN_OUTCOME if kind == UNKNOWN_OUTCOME else label_of(kind)
+        rec.label = label_of(kind)
     return rec
 
 

@@ -313,21 +313,21 @@ class UncertaintyFeedback:
         if self.law == "proportional":
             # |offset| <= gain: for the paper's set point 0.5 since p is in [0, 1], else clamped.
             offset = min(max(2.0 * gain * (p - self.setpoint), -gain), gain) * d
-        elif self.law == "pi":
-            assert self.pi is not None
-            t = float(state.t)
-            dt = 0.0 if self._last_t is None else t - self._last_t
-            self._last_t = t
-            s, self._s = self.pi.step(self._s, p - self.setpoint, dt, float(phase), gain)
-            offset = s * d
         else:
+            # The integral and PI laws: the time since the last correction.
             t = float(state.t)
-            dt = 0.0 if self._last_t is None else min(max(t - self._last_t, 0.0), 0.1)
+            since = 0.0 if self._last_t is None else t - self._last_t
             self._last_t = t
-            assert self.rate is not None
-            s_new = self._s + 2.0 * self.rate * dt * (p - self.setpoint)
-            self._s = min(max(s_new, -gain), gain)
-            offset = self._s * d
+            if self.law == "pi":
+                assert self.pi is not None
+                s, self._s = self.pi.step(self._s, p - self.setpoint, since, float(phase), gain)
+                offset = s * d
+            else:
+                dt = min(max(since, 0.0), 0.1)
+                assert self.rate is not None
+                s_new = self._s + 2.0 * self.rate * dt * (p - self.setpoint)
+                self._s = min(max(s_new, -gain), gain)
+                offset = self._s * d
         if self._boxed:
             target = np.asarray(nominal[:3], dtype=np.float64) + offset
             boxed = np.clip(target, self._low, self._high)

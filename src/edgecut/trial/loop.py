@@ -372,12 +372,11 @@ def trial_steps(
     if outcome_obj is None:
         # A robot that judges nothing (a real arm without ground truth): the outcome is not
         # known until a person says it, never assumed to be a success.
-        kind, label = UNKNOWN, UNKNOWN
+        kind = UNKNOWN
         outcome_time = float(arrays["t"][-1])
         reason = "the robot reported no outcome; label the trial (edgecut run --robot asks)"
     else:
         kind = str(outcome_obj.kind)
-        label = UNKNOWN if kind == UNKNOWN else label_of(kind)
         outcome_time = float(getattr(outcome_obj, "time", arrays["t"][-1]))
         reason = str(getattr(outcome_obj, "reason", ""))
     # The controller's interventions and the robot's own (a real arm's refused messages,
@@ -399,7 +398,7 @@ def trial_steps(
         outcome=kind,
         outcome_time=outcome_time,
         reason=reason,
-        label=label,
+        label=label_of(kind),
         events=events,
         config_hash=str(getattr(getattr(robot, "scenario", None), "config_hash", lambda: "")()),
         **arrays,

@@ -9,6 +9,7 @@ import numpy as np
 
 from edgecut.media import MEDIUM_NAMES
 from edgecut.robot import RobotState, StateBlock
+from edgecut.robot.base import UNKNOWN_OUTCOME
 
 __all__ = ["TrialRecord", "label_of", "Recorder"]
 
@@ -85,8 +86,12 @@ def label_of(outcome: str) -> str:
     The paper labels every snapshot of a trial by its outcome: successful executions ("cut
     through the flesh") against failed ones ("cut into the peel"). A torn segment is a
     failure with the blade in the pulp, so it is labelled "pulp"; a trial aborted by a
-    safety stop is labelled "peel" (the blade was held or forced).
+    safety stop is labelled "peel" (the blade was held or forced). A trial whose outcome
+    nobody knows (:data:`~edgecut.robot.base.UNKNOWN_OUTCOME`, a real arm's before a person
+    labels it) has no label: "unknown".
     """
+    if outcome == UNKNOWN_OUTCOME:
+        return UNKNOWN_OUTCOME
     return "pulp" if outcome in ("success", "segment_torn") else "peel"
 
 
