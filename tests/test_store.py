@@ -179,7 +179,7 @@ def test_any_float64_values_survive_bit_for_bit(n: int, nj: int, data: st.DataOb
         outcome_time=data.draw(st.floats(width=64)),
     )
     with tempfile.TemporaryDirectory() as tmp:
-        store = TrialStore(Path(tmp) / "s")
+        store = TrialStore(Path(tmp) / "s", joint_names=[f"j{k}" for k in range(nj)])
         store.write(7, rec)
         assert_same(rec, TrialStore(Path(tmp) / "s").read(7))
 

@@ -303,7 +303,7 @@ def train(
     chk.output_file(out, "--out")
     ds = _dataset(store)
     with chk.about(store, "STORE"):
-        clf = MediumClassifier(feature_map=feature_map, C=c).fit_dataset(ds)
+        clf = MediumClassifier(feature_map=feature_map, C=c, n_joints=ds.n_joints).fit_dataset(ds)
     with chk.about(out, "--out"):
         clf.save(out)
     typer.echo(f"trained on {ds.n_trials} trials; wrote {out}")
@@ -373,19 +373,23 @@ def run(
 
     scenario = _scenario(config)
     cspec = controller_spec(controller or "paper")
-    ctl = None
+    build = None  # builds the controller for an arm (the robot's; None: the PR2)
     if classifier is not None:
         with chk.about(classifier, "--classifier"):
-            ctl = make_controller(
-                cspec.name,
-                MediumClassifier.load(classifier).to_dict(),
-                (-scenario_radial(scenario)).tolist(),
-                control_dt=scenario.physics.control_dt,
-                center=list(scenario.fruit.center),
-            )
+            model = MediumClassifier.load(classifier).to_dict()
+
+        def build(on: Any = None) -> Any:
+            with chk.about(classifier, "--classifier"):
+                return make_controller(
+                    cspec.name, model, (-scenario_radial(scenario)).tolist(),
+                    control_dt=scenario.physics.control_dt,
+                    center=list(scenario.fruit.center), arm=on,
+                )  # fmt: skip
+
     nominal = CartesianDMP.from_dict(_spec(config, dmp, None).dmp_dict)
     if robot is not None:
-        return arm.run(robot, scenario, nominal, ctl, seed, mode or cspec.mode, render)
+        return arm.run(robot, scenario, nominal, build, seed, mode or cspec.mode, render)
+    ctl = build() if build is not None else None
     env = CuttingEnv(scenario)
     rec = viewer.run_trial(env, nominal, ctl, seed=seed, mode=mode or cspec.mode)
     typer.echo(f"seed {seed}: {rec.outcome} at {rec.outcome_time:.2f} s: {rec.reason}")

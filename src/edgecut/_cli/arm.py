@@ -18,14 +18,16 @@ ROBOT = typer.Option(
 )
 
 
-def run(robot: Path, scenario: Any, dmp: Any, ctl: Any, seed: int, mode: str, render: Any) -> None:
-    """``edgecut run --robot FILE``."""
+def run(
+    robot: Path, scenario: Any, dmp: Any, build: Any, seed: int, mode: str, render: Any
+) -> None:
+    """``edgecut run --robot FILE``; ``build(arm)`` makes the controller (``None``: open loop)."""
     from edgecut._cli.errors import CliError
     from edgecut._cli.real_arm import run_command
 
     if render is not None:
         raise CliError("--render needs the simulator's fruit; it cannot be used with --robot")
-    run_command(robot, scenario, dmp, ctl, seed, mode)
+    run_command(robot, scenario, dmp, build, seed, mode)
 
 
 def collect(robot: Path, spec: Any, n: int, out: Path, resume: bool) -> None:
@@ -63,8 +65,10 @@ def serve_sim(
 ) -> None:
     """Serve the simulator as a ROS 2 arm over Zenoh: joint states out, targets in.
 
-    Prints 'ready ENDPOINT TIME' when it listens; on exit (after --trials, Ctrl-C or
-    SIGTERM) one JSON line with the trials served and the targets received.
+    The PR2 cutting a fruit for [arm] model = "pr2"; any other arm (a URDF's) alone in the
+    air, for dry runs (every trial ends unknown). Prints 'ready ENDPOINT TIME' when it
+    listens; on exit (after --trials, Ctrl-C or SIGTERM) one JSON line with the trials
+    served and the targets received.
 
     Example:
         edgecut serve-sim --robot configs/robots/sim.toml --time stepped

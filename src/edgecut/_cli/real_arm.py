@@ -88,6 +88,27 @@ def run_robot_trial(
     return rec
 
 
+def controller_arm(robot: Any) -> Any:
+    """The arm model a controller is built for: ``None`` (the packaged PR2's) on a PR2."""
+    from edgecut.robot import PR2_JOINT_NAMES
+
+    return None if tuple(robot.arm.joint_names) == tuple(PR2_JOINT_NAMES) else robot.arm
+
+
+def arm_store(robot: Any, path: Path, config_hash: str, campaign: dict[str, Any]) -> Any:
+    """The trial store of ``robot``'s trials: its joints' names, its robot file's name."""
+    from edgecut.store import TrialStore
+
+    file = getattr(robot, "file", None)
+    return TrialStore(
+        path,
+        config_hash=config_hash,
+        campaign=campaign,
+        robot_type=file.name if file is not None else "pr2",
+        joint_names=robot.arm.joint_names,
+    )
+
+
 def _summary(rec: TrialRecord) -> str:
     bad = sum(1 for e in rec.events if e.get("what") == "bad_tick")
     extra = f" ({bad} bad ticks)" if bad else ""
@@ -107,10 +128,9 @@ def collect_on_robot(
     """Open-loop trials of ``spec`` on the arm, each stored as soon as it ends."""
     from edgecut.campaign import trial_seed
     from edgecut.dmp import CartesianDMP
-    from edgecut.store import TrialStore
 
     campaign = {**spec.description(), "robot": robot.file.name, "effort": robot.file.control.effort}
-    store = TrialStore(store_path, config_hash=spec.scenario.config_hash(), campaign=campaign)
+    store = arm_store(robot, store_path, spec.scenario.config_hash(), campaign)
     done = set(store.indices())
     if done and not resume:
         raise CliError(
@@ -133,12 +153,18 @@ def collect_on_robot(
     return records
 
 
-def run_command(robot_path: Path, scenario: Any, dmp: Any, ctl: Any, seed: int, mode: str) -> None:
-    """The body of ``edgecut run --robot FILE``: one trial, its outcome printed."""
+def run_command(
+    robot_path: Path, scenario: Any, dmp: Any, build: Any, seed: int, mode: str
+) -> None:
+    """The body of ``edgecut run --robot FILE``: one trial, its outcome printed.
+
+    ``build(arm)`` makes the controller for the robot's arm (``None``: open loop).
+    """
     import typer
 
     robot = open_robot(robot_path, scenario)
     try:
+        ctl = build(controller_arm(robot)) if build is not None else None
         rec = run_robot_trial(robot, dmp, ctl, seed=seed, mode=mode)
     finally:
         robot.close()
@@ -266,7 +292,6 @@ def closed_loop_on_robot(
     from edgecut.control import controller_spec, make_controller, scenario_radial
     from edgecut.dmp import CartesianDMP
     from edgecut.protocol import stage_seed
-    from edgecut.store import TrialStore
 
     dmp = CartesianDMP.from_dict(dmp_dict)
     seed = stage_seed(scenario.seed, "closed_loop")
@@ -279,12 +304,11 @@ def closed_loop_on_robot(
             (-scenario_radial(scenario)).tolist(),
             control_dt=scenario.physics.control_dt,
             center=list(scenario.fruit.center),
+            arm=controller_arm(robot),
         )
         spec = TrialSpec(scenario, dmp_dict, None, mode=cspec.mode, seed=seed, controller_name=name)
         stage = "closed_loop" if name == "paper" else "improved"
-        store = TrialStore(
-            store_root / stage, config_hash=scenario.config_hash(), campaign=spec.description()
-        )
+        store = arm_store(robot, store_root / stage, scenario.config_hash(), spec.description())
         done = set(store.indices())
         records = []
         for i in range(n):

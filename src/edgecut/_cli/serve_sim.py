@@ -1,8 +1,11 @@
 """``edgecut serve-sim``: the embedded simulator served as a ROS 2 arm over Zenoh.
 
 It reads the same robot file as ``edgecut run --robot`` and plays the arm: it publishes
-``sensor_msgs/msg/JointState`` (the PR2's positions, velocities and efforts) on
+``sensor_msgs/msg/JointState`` (positions, velocities and efforts) on
 ``[topics] joint_states`` and takes targets on ``[topics] command``, at the control rate.
+The arm is the embedded simulator's PR2 cutting a fruit (``[arm] model = "pr2"``), or any
+other arm of the robot file (``"urdf"``) alone in the air (:class:`~edgecut.sim.air.AirArm`:
+the dry run, with no fruit and no outcome but ``unknown``).
 
 * ``stepped`` time (``[control] time``): one control period per target received; each tick
   publishes, in this order, serve-sim's tick (``<sim>/tick``: the ground truth and, once
@@ -123,8 +126,9 @@ class SimServer:
     """The simulator as a ROS 2 arm (see the module docstring).
 
     Args:
-        robot: The robot file (``[arm] model = "pr2"``: the simulator is the PR2).
-        env: The simulator (a :class:`~edgecut.sim.CuttingEnv`).
+        robot: The robot file.
+        env: The simulator: a :class:`~edgecut.sim.CuttingEnv` (``[arm] model = "pr2"``),
+            or an :class:`~edgecut.sim.air.AirArm` (any other arm, in the air).
         listen: Endpoints to listen on.
         faults: Faults injected into every trial's joint states.
         trials: Stop after this many trials have ended (finish or abort); ``None`` serves
@@ -147,7 +151,7 @@ class SimServer:
         self.names = robot.joint_names(env.arm)
         if tuple(self.names) != tuple(env.arm.joint_names):
             raise CliError(
-                f"{robot.where()}: serve-sim plays the PR2 right arm; [arm] joints must be "
+                f"{robot.where()}: serve-sim plays the arm of [arm]; its joints must be "
                 f"{list(env.arm.joint_names)} (or left out); got {list(self.names)}"
             )
         self.base_faults = list(faults or [])
@@ -337,7 +341,7 @@ def serve_sim_command(
     from edgecut._cli.errors import about
     from edgecut.robot.ros2_file import load_robot_file
     from edgecut.robot.ros2_transport import check_endpoint
-    from edgecut.sim import CuttingEnv
+    from edgecut.sim import AirArm, CuttingEnv
 
     plan = [parse_fault(f) for f in faults]
     with about(robot_path, "--robot"):
@@ -353,12 +357,16 @@ def serve_sim_command(
     if endpoint is None:
         raise CliError(f"{robot.where()}: give --listen or [transport] connect")
     check_endpoint(endpoint, "--listen")
-    env = CuttingEnv(scenario)
-    if abs(env.control_dt - robot.control_dt) > 1e-12:
+    if abs(scenario.physics.control_dt - robot.control_dt) > 1e-12:
         raise CliError(
             f"{robot.where()}: [control] rate {robot.control.rate:g} Hz must match the scenario's "
-            f"physics.control_dt ({1.0 / env.control_dt:g} Hz)"
+            f"physics.control_dt ({1.0 / scenario.physics.control_dt:g} Hz)"
         )
+    if robot.arm.model == "pr2":
+        env: Any = CuttingEnv(scenario)
+    else:  # an arm that is not the simulator's PR2: in the air, no fruit
+        with about(robot_path, "--robot"):
+            env = AirArm(robot.build_arm(), robot.control_dt)
     state = env.reset(seed=0)
     env.step(state.q)  # compile before saying "ready"
 

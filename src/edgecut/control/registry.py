@@ -315,8 +315,9 @@ def make_controller(
         gain: Gain ``g`` (m).
         switch: Path phase of the switch from the first to the second direction.
         control_dt: Control period (s), the filter's step in continuous mode.
-        arm: The arm whose Jacobian turns efforts into a force estimate, for controllers
-            with a contact-aware belief; ``None`` for the PR2 right arm.
+        arm: The arm the controller runs on: its joint count is the classifier's input,
+            its Jacobian turns efforts into a force estimate (controllers with a
+            contact-aware belief); ``None`` for the PR2 right arm.
         center: (3,) centre of the fruit's cut face (root frame, m), for the controllers
             that correct along the boundary normal (``direction="radial"``).
         tool_point: (3,) the blade's point (tool frame, m) those controllers move away from
@@ -369,6 +370,7 @@ def make_controller(
         setpoint=setpoint,
         contact_gain=spec.contact_gain,
         pi=spec.pi,
+        n_joints=7 if arm is None else arm.n_joints,
         force_estimate=(
             jacobian_force_estimate(arm if arm is not None else _pr2_arm())
             if spec.contact_gain > 0.0

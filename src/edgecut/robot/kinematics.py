@@ -28,6 +28,15 @@ def _names(model: mujoco.MjModel, objtype: mujoco.mjtObj, count: int) -> list[st
     return [mujoco.mj_id2name(model, objtype, i) or f"<unnamed {i}>" for i in range(count)]
 
 
+def _below(model: mujoco.MjModel, body: int, chain: frozenset[int]) -> bool:
+    """Whether ``body`` is one of ``chain`` or hangs below one of them."""
+    while body > 0:
+        if body in chain:
+            return True
+        body = int(model.body_parentid[body])
+    return False
+
+
 def _readonly(a: np.ndarray) -> np.ndarray:
     a.flags.writeable = False
     return a
@@ -124,6 +133,7 @@ class ArmKinematics:
         self._joint_names = tuple(all_joints[j] for j in joint_ids)
         self._qadr = _readonly(model.jnt_qposadr[jids].astype(np.intp))
         self._dadr = _readonly(model.jnt_dofadr[jids].astype(np.intp))
+        self._joint_bodies = frozenset(int(b) for b in model.jnt_bodyid[jids])
         q0, d0 = int(self._qadr[0]), int(self._dadr[0])
         self._qslice = (
             slice(q0, q0 + n) if np.array_equal(self._qadr, np.arange(q0, q0 + n)) else None
@@ -419,6 +429,32 @@ class ArmKinematics:
         mujoco.mj_kinematics(self._model, self._data)
         self._jacobian_into()
         return self._jac.copy()
+
+    @property
+    def carries_weight(self) -> bool:
+        """Whether the motors carry the arm's weight (and its efforts hold gravity torques).
+
+        ``False`` when every moving body of the chain with mass is fully gravity
+        compensated (``gravcomp = 1``): the PR2, whose counterbalance springs carry the
+        arm. ``True`` for a URDF arm (a UR, a Franka), whose efforts hold its weight.
+        """
+        m = self._model
+        return any(
+            m.body_mass[b] > 0.0 and m.body_gravcomp[b] < 1.0 and _below(m, b, self._joint_bodies)
+            for b in range(1, m.nbody)
+        )
+
+    def gravity_torque(self, q: npt.ArrayLike) -> np.ndarray:
+        """(n_joints,) torques [N·m] the motors need to hold the arm still at ``q``.
+
+        The model's gravity torques less what its ``gravcomp`` carries (zero on the PR2).
+        """
+        qa = self._check_vector(q, "q")
+        self._set_q(qa)
+        m, d = self._model, self._data
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        return (d.qfrc_bias[self._dadr] - d.qfrc_gravcomp[self._dadr]).copy()
 
     def pose_error(self, q: npt.ArrayLike, target: Pose) -> np.ndarray:
         """The (6,) error from the tool at ``q`` to ``target`` (see :meth:`Pose.error_to`).

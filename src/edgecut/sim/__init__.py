@@ -1,6 +1,7 @@
 """The embedded simulator: PR2 right arm, paring knife and half grapefruit in MuJoCo.
 
 - :class:`CuttingEnv`: the world, a :class:`~edgecut.robot.Robot` with ground truth.
+- :class:`AirArm`: any other arm (a URDF's) alone in the air, for dry runs (no fruit).
 - :class:`FruitSampler`, :class:`Fruit`: the half grapefruit drawn per trial.
 - :class:`TissueModel`: the force law of the fruit on the blade (pure numpy).
 - :func:`scripted_demonstration`, :func:`load_demonstration_csv`: demonstrations.
@@ -11,6 +12,7 @@
 from __future__ import annotations
 
 from edgecut.robot.knife import PARING_KNIFE, Knife
+from edgecut.sim.air import AirArm, AirOutcome
 from edgecut.sim.demonstrator import (
     Demonstration,
     load_demonstration_csv,
@@ -24,6 +26,8 @@ from edgecut.sim.world import build_world_spec
 
 __all__ = [
     "PARING_KNIFE",
+    "AirArm",
+    "AirOutcome",
     "CuttingEnv",
     "Demonstration",
     "Fruit",

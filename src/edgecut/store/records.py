@@ -17,7 +17,7 @@ import pyarrow as pa
 
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.store.atomic import _parquet_bytes
-from edgecut.store.errors import CorruptTrialError, StoreError
+from edgecut.store.errors import CorruptTrialError, StoreError, StoreMismatchError
 from edgecut.store.stats import STATS_META_KEY, Stats, episode_stats, stats_meta_bytes
 from edgecut.trial import TrialRecord
 
@@ -109,6 +109,15 @@ def _trial_meta(index: int, record: TrialRecord) -> dict[str, Any]:
         "truth": list(record.truth),
         "events": _jsonable(list(record.events)),
     }
+
+
+def _check_joints(record: TrialRecord, index: int, root: Path, names: tuple[str, ...]) -> None:
+    """Refuse a trial of another arm's joint count than the store's."""
+    if (nj := np.shape(record.q)[-1]) != len(names):
+        raise StoreMismatchError(
+            f"trial {index} has {nj} joints; store {str(root)!r} holds {len(names)} "
+            f"({', '.join(names)}): one arm per store"
+        )
 
 
 def _check_record(record: TrialRecord, what: str) -> int:

@@ -48,6 +48,7 @@ from edgecut.store.lerobot import (
 )
 from edgecut.store.records import (
     FORMAT_VERSION,
+    _check_joints,
     _check_record,
     _check_store_meta,
     _decode,
@@ -345,13 +346,14 @@ class TrialStore:
             InvalidValueError: If ``index`` is not a non-negative int.
             ShapeError: If the record's arrays do not have one row per tick.
             TrialExistsError: If ``index`` is stored and ``overwrite`` is false.
-            StoreMismatchError: If the record's config hash differs from the store's.
+            StoreMismatchError: If the record's config hash or joint count is another's.
             StoreWriteError: If a file cannot be written. A failure while writing the
                 trial's own file leaves the store as it was.
         """
         self._check_writable()
         index = _check_index(index)
         _check_record(record, f"trial {index}")
+        _check_joints(record, index, self.root, self.joint_names)
         path = self._data_path(index)
         if index in self._episodes and not overwrite:
             raise TrialExistsError(

@@ -226,7 +226,7 @@ def trial_steps(
     n_total = n_path + settle_ticks + extra
     seg_len = n_path / N_SNAPSHOTS
     boundaries = [min(n_path, int(round((i + 1) * seg_len))) for i in range(N_SNAPSHOTS)]
-    rec = Recorder(n_total + 1)
+    rec = Recorder(n_total + 1, n_joints=len(state.q))
     q_cmd = np.array(state.q, dtype=np.float64)
     offset = np.zeros(3)
     belief = math.nan

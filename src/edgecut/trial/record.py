@@ -23,17 +23,17 @@ class TrialRecord:
         mode: ``"paper"`` or ``"continuous"``.
         controller: Name of the controller (``"open_loop"`` without one).
         t: (N,) tick times (s).
-        q: (N, 7) measured joint positions (rad).
-        dq: (N, 7) measured joint velocities (rad/s).
-        effort: (N, 7) reported joint efforts (N·m).
-        q_target: (N, 7) joint targets sent (rad).
+        q: (N, n_joints) measured joint positions (rad).
+        dq: (N, n_joints) measured joint velocities (rad/s).
+        effort: (N, n_joints) reported joint efforts (N·m).
+        q_target: (N, n_joints) joint targets sent (rad).
         nominal: (N, 7) the DMP's nominal tool pose.
         commanded: (N, 7) the corrected tool pose sent to IK.
         tool: (N, 7) the measured tool pose.
         offset: (N, 3) the correction (m).
         belief: (N,) Pr(peel) used at each tick (NaN in open loop).
         snapshot_ticks: (24,) tick index of each snapshot (-1 where the trial ended first).
-        snapshots: (24, 7) efforts at the snapshots (NaN where missing).
+        snapshots: (24, n_joints) efforts at the snapshots (NaN where missing).
         outcome: Outcome kind.
         outcome_time: Time of the decisive event (s).
         reason: Why.
@@ -98,14 +98,14 @@ def label_of(outcome: str) -> str:
 class Recorder:
     """Preallocated per-tick arrays of one trial (the loop's; not public API)."""
 
-    def __init__(self, capacity: int) -> None:
+    def __init__(self, capacity: int, n_joints: int = 7) -> None:
         self.n = 0
         self.cap = capacity
         self.t = np.zeros(capacity)
-        self.q = np.zeros((capacity, 7))
-        self.dq = np.zeros((capacity, 7))
-        self.effort = np.zeros((capacity, 7))
-        self.q_target = np.zeros((capacity, 7))
+        self.q = np.zeros((capacity, n_joints))
+        self.dq = np.zeros((capacity, n_joints))
+        self.effort = np.zeros((capacity, n_joints))
+        self.q_target = np.zeros((capacity, n_joints))
         self.nominal = np.zeros((capacity, 7))
         self.commanded = np.zeros((capacity, 7))
         self.tool = np.zeros((capacity, 7))
