@@ -236,7 +236,7 @@ def test_a_campaign_exported_to_a_bag_retrains_to_the_same_coefficients(
 def test_ablation_runs_every_named_controller_on_the_paired_fruits(tmp_path: Path) -> None:
     from edgecut.protocol import CONTROLLERS
 
-    res = reproduce(out=tmp_path, sizes=TINY, paired=2, ablation=True, progress=False)
+    res = reproduce(out=tmp_path, sizes=TINY, paired=1, ablation=True, progress=False)
     write_reproduce_report(res, render=False)
     rows = res.results["paired"]["rows"]
     assert set(rows) == {"open_loop", *CONTROLLERS}

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import copy
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any, Literal
 
@@ -121,18 +122,44 @@ class Priors(_Model):
 
     def scenario(self, base: Scenario, model: str, values: dict[str, float]) -> Scenario:
         """``base`` with ``model``'s overrides and every parameter of ``values`` set."""
-        data = base.to_dict()
-        _merge(data, copy.deepcopy(self.models[model].scenario))
-        for p in self.parameters(model):
-            _set_path(data, p.path, values[p.name], p.name)
-        try:
-            return scenario_from_dict(data)
-        except ConfigError as exc:
-            raise ConfigError(f"priors {self.name!r}, model {model!r}: {exc}") from None
+        return self.scenario_factory(base, model)(values)
+
+    def scenario_factory(
+        self, base: Scenario, model: str
+    ) -> Callable[[dict[str, float]], Scenario]:
+        """:meth:`scenario` of ``base`` and ``model`` for many ``values``, merged once.
+
+        The posterior's validity check builds a scenario per draw (tens of thousands):
+        ``base`` with ``model``'s overrides is merged once here, and each call copies it,
+        sets the parameters and validates the result, as :meth:`scenario` does.
+        """
+        merged = base.to_dict()
+        _merge(merged, copy.deepcopy(self.models[model].scenario))
+        params = [(p.path, p.name) for p in self.parameters(model)]
+
+        def build(values: dict[str, float]) -> Scenario:
+            data = _copy_tree(merged)
+            for path, name in params:
+                _set_path(data, path, values[name], name)
+            try:
+                return scenario_from_dict(data)
+            except ConfigError as exc:
+                raise ConfigError(f"priors {self.name!r}, model {model!r}: {exc}") from None
+
+        return build
 
     def to_dict(self) -> dict[str, Any]:
         """The file's content, JSON-safe."""
         return self.model_dump(mode="json")
+
+
+def _copy_tree(node: Any) -> Any:
+    """A copy of nested dicts and lists of immutable leaves (a scenario's dict)."""
+    if isinstance(node, dict):
+        return {k: _copy_tree(v) for k, v in node.items()}
+    if isinstance(node, list):
+        return [_copy_tree(v) for v in node]
+    return node
 
 
 def _merge(into: dict[str, Any], update: dict[str, Any]) -> None:

@@ -252,10 +252,12 @@ def calibrate(
     else:
 
         def inside_of(m: str) -> Callable[[np.ndarray], np.ndarray]:
+            valid = _validator(priors, scenario, m)
+
             def inside(u: np.ndarray) -> np.ndarray:
                 keep = implausibility(emulators[m], z, noise[m], u) < CUTOFF
                 for i in np.flatnonzero(keep):  # and a valid scenario
-                    keep[i] = _valid(priors, scenario, m, u[i])
+                    keep[i] = valid(u[i])
                 return keep
 
             return inside
@@ -343,21 +345,24 @@ def _without_waves(plan: dict[str, Any]) -> dict[str, Any]:
 
 
 def _validator(priors: Priors, scenario: Scenario, model: str) -> Callable[[np.ndarray], bool]:
-    return lambda u: _valid(priors, scenario, model, u)
+    """Whether a unit-cube point of ``model`` makes a valid scenario (merged once)."""
+    build = priors.scenario_factory(scenario, model)
 
+    def valid(u: np.ndarray) -> bool:
+        try:
+            build(priors.values(model, u))
+        except ConfigError:
+            return False
+        return True
 
-def _valid(priors: Priors, scenario: Scenario, model: str, u: np.ndarray) -> bool:
-    try:
-        priors.scenario(scenario, model, priors.values(model, u))
-    except ConfigError:
-        return False
-    return True
+    return valid
 
 
 def _valid_points(
     priors: Priors, scenario: Scenario, model: str, cand: Any, n: int
 ) -> list[np.ndarray]:
-    points = [u for u in cand if _valid(priors, scenario, model, u)][:n]
+    valid = _validator(priors, scenario, model)
+    points = [u for u in cand if valid(u)][:n]
     if not points:
         raise EdgecutError(
             f"model {model!r}: no candidate parameter set makes a valid scenario "

@@ -22,8 +22,10 @@ from __future__ import annotations
 
 import csv
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -75,6 +77,26 @@ def _tremor(rng: np.random.Generator, n: int, rate: float, std: float, dims: int
     sig = np.fft.irfft(spec, n=n, axis=0)
     sig /= np.maximum(sig.std(axis=0, keepdims=True), 1e-15)
     return sig * std
+
+
+_SHARED: dict[Any, Demonstration] = {}
+_MAX_SHARED = 32
+
+
+def shared_demonstration(key: Any, make: Callable[[], Demonstration]) -> Demonstration:
+    """The demonstration of ``key``, made once per process by ``make`` (arrays read-only).
+
+    Every environment of a campaign, a protocol stage or a worker replays the same
+    scripted demonstration; it is computed once per scenario and knife (``key``), and the
+    oldest of more than 32 is forgotten.
+    """
+    demo = _SHARED.get(key)
+    if demo is None:
+        demo = make()
+        while len(_SHARED) >= _MAX_SHARED:
+            _SHARED.pop(next(iter(_SHARED)))
+        _SHARED[key] = demo
+    return demo
 
 
 def scripted_demonstration(

@@ -37,7 +37,7 @@ from edgecut.robot import ArmModel, Pose, RobotState, StateBlock
 from edgecut.robot.knife import PARING_KNIFE, Knife
 from edgecut.robot.pr2 import PR2_DEFAULT_POSTURE, PR2_PID_GAINS
 from edgecut.robot.pr2 import PR2_JOINT_NAMES as PR2_ARM_JOINTS
-from edgecut.sim.demonstrator import Demonstration, scripted_demonstration
+from edgecut.sim.demonstrator import Demonstration, scripted_demonstration, shared_demonstration
 from edgecut.sim.fruit import MEDIUM_NAMES, Fruit, FruitSampler
 from edgecut.sim.outcome import GroundTruth, Outcome
 from edgecut.sim.physics import PHYSICS, CompiledPeriod, Physics, make_period
@@ -129,19 +129,27 @@ class CuttingEnv:
 
     # ------------------------------------------------------------------ demonstration
     def demonstration(self, seed: int = 0) -> Demonstration:
-        """The scripted kinesthetic demonstration on the nominal fruit (cached for seed 0)."""
+        """The scripted kinesthetic demonstration on the nominal fruit (cached for seed 0).
+
+        Seed 0's is shared per process by every environment of the same scenario and knife
+        (:func:`~edgecut.sim.demonstrator.shared_demonstration`).
+        """
         if seed == 0 and self._demo is not None:
             return self._demo
-        demo = scripted_demonstration(
-            self.nominal_fruit,
-            self.scenario.fruit,
-            self.scenario.demonstration,
-            knife=self.knife,
-            seed=seed,
-        )
-        if seed == 0:
-            self._demo = demo
-        return demo
+
+        def make() -> Demonstration:
+            return scripted_demonstration(
+                self.nominal_fruit,
+                self.scenario.fruit,
+                self.scenario.demonstration,
+                knife=self.knife,
+                seed=seed,
+            )
+
+        if seed != 0:
+            return make()
+        self._demo = shared_demonstration((self.scenario.config_hash(), repr(self.knife)), make)
+        return self._demo
 
     # ------------------------------------------------------------------ Robot protocol
     def reset(self, *, seed: int | None = None) -> RobotState:
