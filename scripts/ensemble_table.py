@@ -12,7 +12,8 @@ Usage:
         --workers 2 --out /tmp/ensemble [--controller robust] [--resume] [--json table.json]
 
 ``--from-json A.json B.json`` prints the table of earlier runs (``--figure F.png`` also
-draws it). ``--controller`` names
+draws it). ``--json OUT/ensemble.json`` into a reproduce run's folder puts the table and
+the figure in that run's report (``edgecut report OUT``). ``--controller`` names
 the improved controller (default: each scenario's ``[control] controller``); ``--resume``
 keeps the trials already in ``--out`` (the same seeds give the same trials, so a second
 controller on the same worlds runs only its own).
@@ -27,7 +28,7 @@ from pathlib import Path
 
 from edgecut.config import load_scenario
 from edgecut.protocol import reproduce
-from edgecut.stats import wilson_interval
+from edgecut.report.ensemble import ensemble_markdown, load_ensemble, plot_ensemble
 
 
 def _row(name: str, res: dict) -> dict:
@@ -51,66 +52,9 @@ def _row(name: str, res: dict) -> dict:
     }
 
 
-def _ci(k: int, n: int) -> str:
-    lo, hi = wilson_interval(k, n)
-    return f"{k} ({100 * lo:.0f}-{100 * hi:.0f} %)"
-
-
-def markdown(table: list[dict]) -> str:
-    """The Markdown table of the rows (successes with Wilson 95 % intervals)."""
-    lines = [
-        "| world | open loop | paper's | improved | of the bound | paper's vs open (b / c, p) "
-        "| improved vs paper's (b / c, p) | torn (open / paper's / improved) | paper's "
-        "failures in the first second | bound | Table I test |",
-        "| --- | --- | --- | --- | --- | --- | --- | --- | --- | --- | --- |",
-    ]
-    for r in table:
-        po, ip = r["paper_vs_open"], r["improved_vs_paper"]
-        torn = r["torn"]
-        n, b = r["n"], r["bound"]["bound"]
-        lines.append(
-            f"| {r['world']} | {_ci(r['open_loop'], n)} | {_ci(r['paper'], n)} | "
-            f"{_ci(r['improved'], n)} | {100 * r['improved'] / b:.0f} % | "
-            f"{po['b']} / {po['c']}, {po['p']:.2g} | {ip['b']} / {ip['c']}, {ip['p']:.2g} | "
-            f"{torn['open_loop']} / {torn['paper']} / {torn[r['improved_name']]} | "
-            f"{r['early_paper']} | {b} | {r['table1_test']:.0%} |"
-        )
-    return "\n".join(lines)
-
-
 def figure(table: list[dict], path: str) -> None:
-    """Successes per world (Wilson 95 % intervals) of the three controllers, and the bound."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    import numpy as np
-
-    fig, ax = plt.subplots(figsize=(10, 3.8))
-    x = np.arange(len(table))
-    for k, (key, label) in enumerate(
-        (("open_loop", "open loop"), ("paper", "paper's"), ("improved", "improved"))
-    ):
-        rates, lo, hi = [], [], []
-        for r in table:
-            n = r["n"]
-            a, b = wilson_interval(r[key], n)
-            rates.append(r[key] / n)
-            lo.append(r[key] / n - a)
-            hi.append(b - r[key] / n)
-        name = table[0]["improved_name"] if key == "improved" else label
-        ax.errorbar(x + (k - 1) * 0.22, rates, yerr=[lo, hi], fmt="o", capsize=3, label=name)
-    ax.scatter(
-        x, [r["bound"]["bound"] / r["n"] for r in table], marker="_", s=400, c="k",
-        label="success bound",
-    )  # fmt: skip
-    ax.set_xticks(x, [r["world"].replace("harder_", "h:") for r in table], rotation=30)
-    ax.set_ylabel("success rate")
-    ax.set_ylim(0, 1)
-    ax.legend(loc="lower right", ncols=4, fontsize=8)
-    ax.grid(axis="y", alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    """The table's figure (:func:`edgecut.report.ensemble.plot_ensemble`) as a PNG."""
+    plot_ensemble(table).savefig(path, dpi=120)
 
 
 def main() -> None:
@@ -131,8 +75,8 @@ def main() -> None:
     ap.add_argument("--resume", action="store_true")
     args = ap.parse_args()
     if args.from_json:
-        rows = [row for f in args.from_json for row in json.loads(Path(f).read_text())]
-        print(markdown(rows))
+        rows = [row for f in args.from_json for row in load_ensemble(f)]
+        print(ensemble_markdown(rows))
         if args.figure:
             figure(rows, args.figure)
         return
@@ -155,7 +99,7 @@ def main() -> None:
         table.append(row)
         print(json.dumps(row), flush=True)
     print()
-    print(markdown(table))
+    print(ensemble_markdown(table))
     if args.figure:
         figure(table, args.figure)
     if args.json:

@@ -476,6 +476,39 @@ def test_write_report_with_results_only(tmp_path: Path) -> None:
         write_report(results, [], tmp_path / "bad")  # type: ignore[arg-type]
 
 
+def test_the_report_shows_the_ensemble_of_its_folder(tmp_path: Path) -> None:
+    import json
+    import shutil
+
+    from edgecut.report.ensemble import ENSEMBLE_FILE, ensemble_markdown, load_ensemble
+
+    results = {"closed_loop": {"trials": 50, "success": 36}}
+    out = tmp_path / "r"
+    out.mkdir()
+    source = Path(__file__).resolve().parents[1] / "docs" / "control" / "ensemble-robust.json"
+    shutil.copy(source, out / ENSEMBLE_FILE)
+    rows = load_ensemble(source)
+    files = write_report(results, {}, out, render=False)
+    assert "ensemble" in files.figures
+    text = files.html.read_text(encoding="utf-8")
+    assert "Across the posterior ensemble" in text
+    for r in rows:  # every world with its successes and Wilson interval
+        assert f"<th>{r['world']}</th>" in text or f">{r['world']}<" in text
+    assert "262 (83-91 %)" in text and "118 / 2, 1.1e-32" in text
+    md = files.tables_md.read_text(encoding="utf-8")
+    assert "## Across the posterior ensemble" in md and "world-08" in md
+    assert ensemble_markdown(rows).splitlines()[2].startswith("| paper | 147 (43-55 %)")
+    # A broken file leaves the ensemble out, says so, and loses nothing else.
+    bad = json.loads(source.read_text())
+    del bad[3]["bound"]
+    (out / ENSEMBLE_FILE).write_text(json.dumps(bad))
+    with pytest.warns(RuntimeWarning, match=r"ensemble.json.*row 3: 'bound'"):
+        again = write_report(results, {}, out, render=False)
+    assert "ensemble" not in again.figures and "success_rates" in again.figures
+    with pytest.raises(InvalidValueError, match=r"ensemble file .*x\.json.*readable JSON"):
+        load_ensemble(tmp_path / "x.json")
+
+
 def test_write_report_rebuilds_the_scenario_from_the_results(
     inputs: Inputs, tmp_path: Path
 ) -> None:

@@ -139,6 +139,7 @@ def _page(
     render_html: str,
     notes: list[str],
     start: float,
+    ensemble: _Table | None = None,
 ) -> str:
     e = html.escape
     number = 0
@@ -270,6 +271,20 @@ def _page(
             text += " " + _failure_timing(records["improved"])
         body.append("<h2>Beyond the paper</h2>")
         body.append(_para(text))
+    if ensemble is not None:
+        if not (isinstance(improved, Mapping) and im_rate is not None):
+            body.append("<h2>Beyond the paper</h2>")
+        body.append("<h3>Across the posterior ensemble</h3>")
+        body.append(
+            _para(
+                "The paper's protocol and the paired fruits run again on every world of the "
+                "calibration's posterior ensemble (and the harder scenarios): each world "
+                "trains its own classifier, then open loop, the paper's controller and the "
+                "improved one run on the same fruits."
+            )
+        )
+        body.append(ensemble.html())
+        body.append(figure("ensemble"))
 
     # The run.
     body.append("<h2>The run</h2>")

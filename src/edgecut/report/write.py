@@ -22,6 +22,7 @@ from matplotlib.figure import Figure
 from edgecut.config import scenario_from_dict
 from edgecut.exceptions import EdgecutError, InvalidValueError
 from edgecut.medium import MediumClassifier, Reliability, SnapshotDataset, evaluate
+from edgecut.report.ensemble import ENSEMBLE_FILE, ensemble_table, load_ensemble, plot_ensemble
 from edgecut.report.figures import (
     plot_classified_trace,
     plot_reliability,
@@ -349,6 +350,23 @@ def write_report(
     else:
         missing("success_rates", "success rates", "no stage results")
 
+    # -------- The controllers across the posterior ensemble (scripts/ensemble_table.py).
+    ensemble: list[dict[str, Any]] | None = None
+    if (out / ENSEMBLE_FILE).is_file():
+        try:
+            ensemble = load_ensemble(out / ENSEMBLE_FILE)
+        except EdgecutError as exc:
+            warnings.warn(f"the ensemble is left out: {exc}", RuntimeWarning, stacklevel=2)
+            notes.append(f"the ensemble is left out: {exc}")
+    if (rows_e := ensemble) is not None:
+        add_figure(
+            "ensemble",
+            lambda: plot_ensemble(rows_e),
+            "Successes per world of the posterior ensemble (and any other scenario of "
+            f"{ENSEMBLE_FILE}) with Wilson 95 % intervals, on the same fruits for the three "
+            "controllers; the bar is the world's success bound.",
+        )
+
     # -------- Paths against the boundary, and the rendering, of one closed-loop trial.
     shown = _pick_closed_loop(records)
     still: Path | None = None
@@ -422,9 +440,12 @@ def write_report(
     tables_md = out / "tables.md"
     md = ["## Classifier evaluation", *(t.markdown() for t in one)]
     md += ["## Method comparison", *(t.markdown() for t in two)]
+    across = ensemble_table(ensemble) if ensemble is not None else None
+    if across is not None:
+        md += ["## Across the posterior ensemble", across.markdown()]
     tables_md.write_text("\n\n".join(md) + "\n", encoding="utf-8")
 
-    page = _page(results, records, scenario, one, two, fig_html, render_html, notes, start)
+    page = _page(results, records, scenario, one, two, fig_html, render_html, notes, start, across)
     html_path = out / "report.html"
     html_path.write_text(page, encoding="utf-8")
     return ReportFiles(html_path, tables_md, figures, still, gif, tuple(notes))
