@@ -457,6 +457,48 @@ def test_jacobian_force_estimate_returns_the_force_on_the_tool() -> None:
     np.testing.assert_allclose(jacobian_force_estimate(arm)(s), push, atol=1e-9)
 
 
+@settings(max_examples=60, deadline=None)
+@given(
+    dq=st.lists(st.floats(-0.6, 0.6), min_size=7, max_size=7),
+    tau=st.lists(st.floats(-20.0, 20.0), min_size=7, max_size=7),
+)
+def test_the_compiled_force_estimate_is_the_reference_to_rounding(
+    dq: list[float], tau: list[float]
+) -> None:
+    from edgecut.control import jacobian_force_estimate
+    from edgecut.robot.pr2 import pr2_right_arm
+
+    arm = pr2_right_arm()
+    q = np.clip(np.asarray(arm.posture) + np.asarray(dq), arm.lower, arm.upper)
+    s = RobotState(t=0.0, q=q, dq=np.zeros(7), effort=np.asarray(tau), tool_pose=arm.fk(q), stamp=0)
+    jac = arm.jacobian(q)
+    reference = jacobian_force_estimate(pr2_right_arm(), compiled=False)(s)
+    fast = jacobian_force_estimate(arm)(s)
+    assert np.all(np.isfinite(fast))
+    if np.linalg.cond(jac @ jac.T) < 1e8:  # away from a singular posture: the same force
+        np.testing.assert_allclose(fast, reference, rtol=1e-9, atol=1e-9)
+
+
+def test_the_compiled_force_estimate_solves_a_singular_posture_by_least_squares() -> None:
+    from edgecut.control import jacobian_force_estimate
+    from edgecut.robot import ArmModel
+
+    # A planar two-link arm: its Jacobian has rank 2 of 6, J Jᵀ is singular everywhere.
+    xml = """<mujoco><worldbody><body name="a"><joint name="j1" axis="0 0 1"/>
+      <geom type="capsule" size="0.02" fromto="0 0 0 0.3 0 0" mass="1"/>
+      <body name="b" pos="0.3 0 0"><joint name="j2" axis="0 0 1"/>
+      <geom type="capsule" size="0.02" fromto="0 0 0 0.2 0 0" mass="1"/>
+      <site name="tool" pos="0.2 0 0"/></body></body></worldbody></mujoco>"""
+    import mujoco
+
+    arm = ArmModel(mujoco.MjModel.from_xml_string(xml), "tool")
+    q = np.array([0.3, 0.7])
+    tau = np.array([1.0, -0.5])
+    s = RobotState(t=0.0, q=q, dq=np.zeros(2), effort=tau, tool_pose=arm.fk(q), stamp=0)
+    expected = -np.linalg.lstsq(arm.jacobian(q).T, tau, rcond=None)[0][:3]
+    np.testing.assert_allclose(jacobian_force_estimate(arm)(s), expected, atol=1e-12)
+
+
 def test_a_scenario_naming_no_controller_is_refused_with_the_names_there_are() -> None:
     from edgecut.config import Scenario
     from edgecut.control import CONTROLLERS, check_scenario_controller

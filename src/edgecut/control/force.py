@@ -13,7 +13,9 @@ from edgecut.robot.base import RobotState
 __all__ = ["jacobian_force_estimate"]
 
 
-def jacobian_force_estimate(arm: Any) -> Callable[[RobotState], np.ndarray]:
+def jacobian_force_estimate(
+    arm: Any, *, compiled: bool | None = None
+) -> Callable[[RobotState], np.ndarray]:
     """External force on the tool from the efforts: ``F = -(J Jᵀ)⁻¹ J τ`` (linear part, N).
 
     With the arm counterbalanced and moving slowly, the motors' efforts balance the force the
@@ -23,19 +25,48 @@ def jacobian_force_estimate(arm: Any) -> Callable[[RobotState], np.ndarray]:
     carry its weight (:attr:`~edgecut.robot.ArmModel.carries_weight`: a UR, a Franka; not
     the counterbalanced PR2) the model's gravity torques
     (:meth:`~edgecut.robot.ArmModel.gravity_torque`) are taken out of ``τ`` first.
+
+    ``compiled`` (default: when the arm model is compiled) runs the kinematics, the Jacobian
+    and the solve in one Numba call (:func:`edgecut.robot.compiled.tool_force`, a few
+    microseconds); ``False`` is the reference: the arm's :meth:`jacobian`, numpy's products
+    and LAPACK's ``dposv``. The two agree to rounding (``tests/test_control.py``); a
+    singular posture falls back to the least-squares solution in both.
     """
     weight = bool(getattr(arm, "carries_weight", False))
+    if compiled is None:
+        compiled = bool(getattr(arm, "_compiled", False))
+    if not compiled:
+
+        def reference(state: RobotState) -> np.ndarray:
+            jac = arm.jacobian(state.q)
+            tau = np.asarray(state.effort, dtype=np.float64)
+            if weight:  # the efforts hold the arm's weight: the model's gravity torques out
+                tau = tau - arm.gravity_torque(state.q)
+            # The normal equations by LAPACK's Cholesky solver (a microsecond, against 18
+            # for an SVD); a singular posture (info != 0): the least-squares solution.
+            _, wrench, info = dposv(jac @ jac.T, jac @ tau)
+            if info != 0:
+                wrench = np.linalg.lstsq(jac.T, tau, rcond=None)[0]
+            return -np.asarray(wrench[:3])
+
+        return reference
+
+    from edgecut.robot.compiled import ARM_FUNCTIONS, tool_force
+
+    model, data = arm._addresses
+    n = arm.n_joints
+    jac, work = np.zeros((6, n)), np.zeros(48)
+    fixed = (arm._qpos, arm._qadr, arm._dadr, arm._root4, arm._jacp, arm._jacr, jac, work)
 
     def estimate(state: RobotState) -> np.ndarray:
-        jac = arm.jacobian(state.q)
-        tau = np.asarray(state.effort, dtype=np.float64)
-        if weight:  # the efforts hold the arm's weight: the model's gravity torques out
-            tau = tau - arm.gravity_torque(state.q)
-        # The normal equations by LAPACK's Cholesky solver (a microsecond, against 18 for
-        # an SVD); a singular posture (info != 0) falls back to the least-squares solution.
-        _, wrench, info = dposv(jac @ jac.T, jac @ tau)
-        if info != 0:
-            wrench = np.linalg.lstsq(jac.T, tau, rcond=None)[0]
-        return -np.asarray(wrench[:3])
+        q = state.q  # a RobotState's q and effort are finite float64 (n,) arrays
+        tau = state.effort
+        if weight:
+            tau = tau - arm.gravity_torque(q)
+        out = np.empty(3)
+        if tool_force(ARM_FUNCTIONS, model, data, arm._site_id, q, tau, *fixed, out):
+            return out
+        jac_s = arm.jacobian(q)
+        return -np.asarray(np.linalg.lstsq(jac_s.T, tau, rcond=None)[0][:3])
 
     return estimate
