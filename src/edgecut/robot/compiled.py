@@ -93,6 +93,37 @@ def forward(
     ccall(fn[_MULQUAT], (_ptr(quat), _ptr(root_quat_inv), _ptr(quat_world)))
 
 
+@njit(cache=True, nogil=True, inline="always")
+def _site_jacobian(
+    fn: np.ndarray,
+    m: np.uint64,
+    d: np.uint64,
+    site_id: int,
+    dadr: np.ndarray,
+    root: np.ndarray,
+    jacp: np.ndarray,
+    jacr: np.ndarray,
+    jac: np.ndarray,
+) -> None:
+    """The tool site's (6, n) Jacobian in the root frame into ``jac`` (after kinematics)."""
+    ccall(fn[_COMPOS], (m, d))
+    ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
+    identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
+    for j in range(dadr.shape[0]):
+        c = dadr[j]
+        for i in range(3):
+            if identity:
+                jac[i, j] = jacp[i, c]
+                jac[3 + i, j] = jacr[i, c]
+            else:
+                jac[i, j] = (
+                    root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
+                )
+                jac[3 + i, j] = (
+                    root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
+                )
+
+
 @njit(cache=True, nogil=True)
 def _solve(
     fn: np.ndarray,
@@ -242,22 +273,7 @@ def ik_steps(
         ccall(fn[_NEGQUAT], (_ptr(quat_inv), _ptr(quat)))
         ccall(fn[_MULQUAT], (_ptr(quat_err), _ptr(tquat), _ptr(quat_inv)))
         ccall(fn[_QUAT2VEL], (_ptr(err[3:]), _ptr(quat_err), 1.0))
-        ccall(fn[_COMPOS], (m, d))
-        ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
-        identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
-        for j in range(n):
-            c = dadr[j]
-            for i in range(3):
-                if identity:
-                    jac[i, j] = jacp[i, c]
-                    jac[3 + i, j] = jacr[i, c]
-                else:
-                    jac[i, j] = (
-                        root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
-                    )
-                    jac[3 + i, j] = (
-                        root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
-                    )
+        _site_jacobian(fn, m, d, site_id, dadr, root, jacp, jacr, jac)
         dq = work[7 * n + 96 : 8 * n + 96]
         qn = work[8 * n + 96 : 9 * n + 96]
         free = work[9 * n + 96 : 10 * n + 96]
@@ -403,22 +419,7 @@ def tool_force(
     for j in range(n):
         qpos[qadr[j]] = q[j]
     ccall(fn[_KIN], (m, d))
-    ccall(fn[_COMPOS], (m, d))
-    ccall(fn[_JACSITE], (m, d, _ptr(jacp), _ptr(jacr), np.int32(site_id)))
-    identity = root[0, 0] == 0.0 and root[1, 1] == 0.0 and root[2, 2] == 0.0
-    for j in range(n):
-        c = dadr[j]
-        for i in range(3):
-            if identity:
-                jac[i, j] = jacp[i, c]
-                jac[3 + i, j] = jacr[i, c]
-            else:
-                jac[i, j] = (
-                    root[i, 0] * jacp[0, c] + root[i, 1] * jacp[1, c] + root[i, 2] * jacp[2, c]
-                )
-                jac[3 + i, j] = (
-                    root[i, 0] * jacr[0, c] + root[i, 1] * jacr[1, c] + root[i, 2] * jacr[2, c]
-                )
+    _site_jacobian(fn, m, d, site_id, dadr, root, jacp, jacr, jac)
     a = work[0:36].reshape(6, 6)
     y = work[36:42]
     x = work[42:48]
