@@ -295,3 +295,22 @@ def test_edgecut_train_fits_the_stores_joint_count(ur, tmp_path: Path) -> None: 
     clf = MediumClassifier.load(tmp_path / "c.json")
     assert clf.n_joints_ == 6
     assert 0.0 <= clf.proba_one(np.zeros(6), 3) <= 1.0
+
+
+def test_an_arm_that_is_not_the_pr2_needs_its_own_dmp(tmp_path: Path) -> None:
+    from typer.testing import CliRunner
+
+    from edgecut.cli import app
+
+    runner = CliRunner()
+    for args in (
+        ["run", "--robot", str(UR_FILE)],
+        ["collect", "--robot", str(UR_FILE), "--trials", "1", "--out", str(tmp_path / "s")],
+        ["reproduce", "--robot", str(UR_FILE), "--quick", "--out", str(tmp_path / "r")],
+    ):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 2, (args, res.output)
+        assert "ur5e-sim.toml" in res.output and "[arm] is not the PR2: give --dmp" in res.output
+    assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
+    res = runner.invoke(app, ["reproduce", "--dmp", str(tmp_path / "d.json"), "--out", "x"])
+    assert res.exit_code == 2 and "--dmp is for --robot" in res.output

@@ -115,6 +115,7 @@ def reproduce(
         f"Names: {_CONTROLLER_NAMES}.",
     ),
     robot: Path | None = arm.ROBOT,
+    dmp: Path | None = arm.DMP,
     view: bool = live.VIEW,
     view_to: str | None = live.VIEW_TO,
 ) -> None:
@@ -133,8 +134,8 @@ def reproduce(
 
     chk.check_reproduce(out, resume, config, ablation, paired)
     live.check(view, view_to, robot)
-    if robot is not None:
-        return arm.reproduce(robot, _scenario(config, seed), out, quick, resume)
+    if robot is not None or dmp is not None:
+        return arm.reproduce(robot, _scenario(config, seed), out, quick, resume, dmp)
     if scheduler is None:  # the workers import while this process does
         start_local_workers(workers)
     from rich.console import Console
@@ -269,7 +270,7 @@ def collect(
         chk.input_file(dmp, "--dmp")
     spec = _spec(config, dmp, seed, continue_after_failure=True)
     if robot is not None:
-        return arm.collect(robot, spec, n, out, resume)
+        return arm.collect(robot, spec, n, out, resume, dmp)
     with live.campaigns(view, view_to):
         typer.echo(run_collect(spec, n, out, workers, scheduler, resume))
 
@@ -388,7 +389,7 @@ def run(
 
     nominal = CartesianDMP.from_dict(_spec(config, dmp, None).dmp_dict)
     if robot is not None:
-        return arm.run(robot, scenario, nominal, build, seed, mode or cspec.mode, render)
+        return arm.run(robot, scenario, nominal, build, seed, mode or cspec.mode, render, dmp)
     ctl = build() if build is not None else None
     env = CuttingEnv(scenario)
     rec = viewer.run_trial(env, nominal, ctl, seed=seed, mode=mode or cspec.mode)

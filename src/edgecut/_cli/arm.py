@@ -18,8 +18,20 @@ ROBOT = typer.Option(
 )
 
 
+DMP = typer.Option(
+    None, "--dmp", help="With --robot: the nominal DMP JSON (default: the scenario's, the PR2's)."
+)
+
+
 def run(
-    robot: Path, scenario: Any, dmp: Any, build: Any, seed: int, mode: str, render: Any
+    robot: Path,
+    scenario: Any,
+    dmp: Any,
+    build: Any,
+    seed: int,
+    mode: str,
+    render: Any,
+    dmp_file: Path | None = None,
 ) -> None:
     """``edgecut run --robot FILE``; ``build(arm)`` makes the controller (``None``: open loop)."""
     from edgecut._cli.errors import CliError
@@ -27,24 +39,34 @@ def run(
 
     if render is not None:
         raise CliError("--render needs the simulator's fruit; it cannot be used with --robot")
-    run_command(robot, scenario, dmp, build, seed, mode)
+    run_command(robot, scenario, dmp, build, seed, mode, dmp_given=dmp_file is not None)
 
 
-def collect(robot: Path, spec: Any, n: int, out: Path, resume: bool) -> None:
+def collect(
+    robot: Path, spec: Any, n: int, out: Path, resume: bool, dmp_file: Path | None = None
+) -> None:
     """``edgecut collect --robot FILE``."""
     from collections import Counter
 
     from edgecut._cli.real_arm import collect_command
 
-    recs = collect_command(robot, spec, n, out, resume)
+    recs = collect_command(robot, spec, n, out, resume, dmp_given=dmp_file is not None)
     typer.echo(f"{out}: {dict(Counter(r.outcome for r in recs))}")
 
 
-def reproduce(robot: Path, scenario: Any, out: Path, quick: bool, resume: bool) -> None:
-    """``edgecut reproduce --robot FILE``."""
+def reproduce(
+    robot: Path | None, scenario: Any, out: Path, quick: bool, resume: bool, dmp: Path | None
+) -> None:
+    """``edgecut reproduce --robot FILE [--dmp FILE]``."""
+    from edgecut._cli.errors import CliError
+    from edgecut._cli.paths import input_file
     from edgecut._cli.real_arm import reproduce_on_robot
 
-    reproduce_on_robot(robot, scenario, out, quick, resume)
+    if robot is None:
+        raise CliError("--dmp is for --robot: the simulator fits its own demonstration's DMP")
+    if dmp is not None:
+        input_file(dmp, "--dmp")
+    reproduce_on_robot(robot, scenario, out, quick, resume, dmp=dmp)
 
 
 def serve_sim(

@@ -34,14 +34,25 @@ OUTCOMES = ("success", "stuck_in_peel", "segment_torn", "aborted", UNKNOWN_OUTCO
 """What a person at the arm may say a trial was."""
 
 
-def open_robot(path: Path, scenario: Any = None) -> Ros2Robot:
-    """The robot of a robot file, its transport open; ``scenario`` names the trials' config."""
+def open_robot(path: Path, scenario: Any = None, *, dmp_given: bool = True) -> Ros2Robot:
+    """The robot of a robot file, its transport open; ``scenario`` names the trials' config.
+
+    ``dmp_given=False`` (the nominal DMP is the scenario's, fitted to the simulated PR2's
+    demonstration) is refused for an arm that is not the PR2: its path is in the PR2's frame.
+    """
     from edgecut._cli.paths import input_file
     from edgecut.robot.ros2_file import load_robot_file
 
     input_file(path, "--robot")
     with about(path, "--robot"):
         file = load_robot_file(path)
+    if not dmp_given and file.arm.model != "pr2":
+        raise CliError(
+            f"{file.where()}: [arm] is not the PR2: give --dmp, a DMP fitted to a demonstration "
+            "recorded on this arm ('edgecut fit-dmp demo.csv'); the scenario's demonstration "
+            "is the simulated PR2's, in the PR2's frame"
+        )
+    with about(path, "--robot"):
         robot = Ros2Robot(file)
     if scenario is not None:
         robot.scenario = scenario  # type: ignore[attr-defined]  # run_trial records its hash
@@ -154,7 +165,14 @@ def collect_on_robot(
 
 
 def run_command(
-    robot_path: Path, scenario: Any, dmp: Any, build: Any, seed: int, mode: str
+    robot_path: Path,
+    scenario: Any,
+    dmp: Any,
+    build: Any,
+    seed: int,
+    mode: str,
+    *,
+    dmp_given: bool = True,
 ) -> None:
     """The body of ``edgecut run --robot FILE``: one trial, its outcome printed.
 
@@ -162,7 +180,7 @@ def run_command(
     """
     import typer
 
-    robot = open_robot(robot_path, scenario)
+    robot = open_robot(robot_path, scenario, dmp_given=dmp_given)
     try:
         ctl = build(controller_arm(robot)) if build is not None else None
         rec = run_robot_trial(robot, dmp, ctl, seed=seed, mode=mode)
@@ -172,12 +190,12 @@ def run_command(
 
 
 def collect_command(
-    robot_path: Path, spec: Any, n: int, out: Path, resume: bool
+    robot_path: Path, spec: Any, n: int, out: Path, resume: bool, *, dmp_given: bool = True
 ) -> list[TrialRecord]:
     """The body of ``edgecut collect --robot FILE``."""
     import typer
 
-    robot = open_robot(robot_path, spec.scenario)
+    robot = open_robot(robot_path, spec.scenario, dmp_given=dmp_given)
     ask = _terminal_label(robot)
     try:
         return collect_on_robot(robot, spec, n, out, resume=resume, label=ask, echo=typer.echo)
@@ -186,18 +204,25 @@ def collect_command(
 
 
 def reproduce_on_robot(
-    robot_path: Path, scenario: Any, out: Path, quick: bool, resume: bool
+    robot_path: Path,
+    scenario: Any,
+    out: Path,
+    quick: bool,
+    resume: bool,
+    *,
+    dmp: Path | None = None,
 ) -> None:
     """``edgecut reproduce --robot FILE``: the protocol's stages that need an arm.
 
-    The nominal DMP (on the scenario's demonstration) and the open-loop dataset run on the
-    arm, each trial stored in ``out/store/<stage>``; Table I is computed on the dataset
-    when every trial has a label, and the classifier written to ``out/classifier.json``;
-    the closed-loop stage then runs on the arm: the paper's controller, and the scenario's
-    ``[control] controller`` (``robust`` by default) on the same fruits, with McNemar's
-    exact test between them. Without labels (a real arm and nobody at a terminal) the run
-    stops after the dataset and says how to label it. The paired stage, the ablation and
-    the report stay simulator-only.
+    The nominal DMP (``dmp``, a DMP JSON fitted to a demonstration on this arm; default: the
+    scenario's, fitted to the simulated PR2's demonstration, refused for another arm) and
+    the open-loop dataset run on the arm, each trial stored in ``out/store/<stage>``; Table
+    I is computed on the dataset when every trial has a label, and the classifier written to
+    ``out/classifier.json``; the closed-loop stage then runs on the arm: the paper's
+    controller, and the scenario's ``[control] controller`` (``robust`` by default) on the
+    same fruits, with McNemar's exact test between them. Without labels (a real arm and
+    nobody at a terminal) the run stops after the dataset and says how to label it. The
+    paired stage, the ablation and the report stay simulator-only.
     """
     import typer
 
@@ -207,13 +232,22 @@ def reproduce_on_robot(
 
     sizes = QUICK_SIZES if quick else PAPER_SIZES
     seed = scenario.seed
-    base = TrialSpec.from_scenario(scenario, seed=stage_seed(seed, "nominal"))
+    if dmp is None:
+        base = TrialSpec.from_scenario(scenario, seed=stage_seed(seed, "nominal"))
+    else:
+        from edgecut.dmp import CartesianDMP
+
+        with about(dmp, "--dmp"):
+            dmp_dict = CartesianDMP.load(dmp).to_dict()
+        base = TrialSpec(scenario, dmp_dict, None, seed=stage_seed(seed, "nominal"))
     collect = scenario.model_copy(update={"on_failure": "continue"})
     dataset_spec = TrialSpec(collect, base.dmp_dict, None, seed=stage_seed(seed, "dataset"))
     out.mkdir(parents=True, exist_ok=True)
-    collect_command(robot_path, base, sizes.nominal, out / "store" / "nominal", resume)
+    given = dmp is not None
+    store = out / "store"
+    collect_command(robot_path, base, sizes.nominal, store / "nominal", resume, dmp_given=given)
     recs = collect_command(
-        robot_path, dataset_spec, sizes.dataset, out / "store" / "dataset", resume
+        robot_path, dataset_spec, sizes.dataset, store / "dataset", resume, dmp_given=given
     )
     unlabelled = [r.seed for r in recs if r.label not in ("peel", "pulp")]
     if unlabelled:
