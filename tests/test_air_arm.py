@@ -314,3 +314,14 @@ def test_an_arm_that_is_not_the_pr2_needs_its_own_dmp(tmp_path: Path) -> None:
     assert not (tmp_path / "s").exists() or not any((tmp_path / "s").iterdir())
     res = runner.invoke(app, ["reproduce", "--dmp", str(tmp_path / "d.json"), "--out", "x"])
     assert res.exit_code == 2 and "--dmp is for --robot" in res.output
+
+
+def test_the_shipped_ur5e_demonstration_is_the_tests_arc(ur) -> None:  # type: ignore[no-untyped-def]
+    from edgecut.sim import load_demonstration_csv
+
+    arm, dmp = ur
+    demo = load_demonstration_csv(ROBOTS / "ur5e-demo.csv")
+    shipped = CartesianDMP(20, scaling="robust").fit(demo.t, demo.poses)
+    a = run_trial(AirArm(arm, 0.01), shipped, None, seed=2)
+    b = run_trial(AirArm(arm, 0.01), dmp, None, seed=2)
+    np.testing.assert_allclose(a.nominal, b.nominal, atol=1e-6)  # the CSV's 9 digits
