@@ -345,7 +345,7 @@ def test_fit_refuses_bad_input(ds: SnapshotDataset) -> None:
     bad[5, 2] = np.inf
     with pytest.raises(InvalidValueError, match="finite"):
         MediumClassifier().fit(bad, y)
-    with pytest.raises(ShapeError, match=r"8 columns .*got 7 columns \(6 joints\)"):
+    with pytest.raises(ShapeError, match=r"got 7 columns \(6 joints\); .*pass n_joints=6"):
         MediumClassifier().fit(X[:, 1:], y)
     with pytest.raises(ShapeError, match="22 columns"):
         MediumClassifier("window").fit(X, y)

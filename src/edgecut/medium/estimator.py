@@ -126,7 +126,11 @@ class MediumEstimator(ClassifierMixin, BaseEstimator):
         if self.n_joints is not None:
             j = int(self.n_joints)
             if n_cols != window * j + 1:
-                raise ShapeError(self._columns_message(name, window, j, n_cols))
+                advice = ""
+                if n_cols > 1 and (n_cols - 1) % window == 0:
+                    advice = f"; for an arm of {(n_cols - 1) // window} joints pass n_joints="
+                    advice += f"{(n_cols - 1) // window} (or None to take it from {name})"
+                raise ShapeError(self._columns_message(name, window, j, n_cols) + advice)
             return j
         if n_cols < 2 or (n_cols - 1) % window:
             raise ShapeError(
