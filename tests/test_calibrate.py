@@ -124,6 +124,29 @@ def test_priors_set_the_scenario_and_refuse_what_does_not_fit() -> None:
         )
 
 
+def test_a_scenario_factory_builds_what_scenario_builds_and_changes_nothing() -> None:
+    priors = load_priors(config_dir() / "priors" / "paper.toml")
+    base = Scenario.default()
+    before = base.to_dict()
+    rng = np.random.default_rng(3)
+    for model in priors.model_names:
+        build = priors.scenario_factory(base, model)
+        d = len(priors.parameters(model))
+        points = [rng.random(d) for _ in range(4)]
+        built = []
+        for u in points:  # many builds from one merged tree: each is the one-off's
+            values = priors.values(model, u)
+            try:
+                s = build(values).to_dict()
+            except ConfigError:
+                continue
+            assert s == priors.scenario(base, model, values).to_dict()
+            built.append((s, u))
+        for s, u in built:  # an earlier scenario is not changed by the later builds
+            assert s == priors.scenario(base, model, priors.values(model, u)).to_dict()
+    assert base.to_dict() == before
+
+
 def test_the_fast_prediction_is_scikit_learns() -> None:
     rng = np.random.default_rng(0)
     x = rng.random((40, 5))

@@ -136,9 +136,10 @@ class Priors(_Model):
         merged = base.to_dict()
         _merge(merged, copy.deepcopy(self.models[model].scenario))
         params = [(p.path, p.name) for p in self.parameters(model)]
+        paths = [path.split(".")[:-1] for path, _ in params]
 
         def build(values: dict[str, float]) -> Scenario:
-            data = _copy_tree(merged)
+            data = _copy_paths(merged, paths)
             for path, name in params:
                 _set_path(data, path, values[name], name)
             try:
@@ -153,13 +154,26 @@ class Priors(_Model):
         return self.model_dump(mode="json")
 
 
-def _copy_tree(node: Any) -> Any:
-    """A copy of nested dicts and lists of immutable leaves (a scenario's dict)."""
-    if isinstance(node, dict):
-        return {k: _copy_tree(v) for k, v in node.items()}
-    if isinstance(node, list):
-        return [_copy_tree(v) for v in node]
-    return node
+def _copy_paths(tree: dict[str, Any], paths: list[list[str]]) -> dict[str, Any]:
+    """``tree`` with a fresh dict at the root and along each of ``paths`` (its tables).
+
+    Everything else is shared with ``tree``: :func:`_set_path` then sets the parameters in
+    the fresh tables only (a list value is replaced, never changed in place), so ``tree``
+    stays as it was, at a fraction of a deep copy's cost.
+    """
+    out = dict(tree)
+    fresh = {id(out)}
+    for keys in paths:
+        node = out
+        for k in keys:
+            child = node.get(k)
+            if not isinstance(child, dict):
+                break  # _set_path names what is missing
+            if id(child) not in fresh:
+                child = node[k] = dict(child)
+                fresh.add(id(child))
+            node = child
+    return out
 
 
 def _merge(into: dict[str, Any], update: dict[str, Any]) -> None:
