@@ -41,7 +41,7 @@ from edgecut.control import (
     jacobian_force_estimate,
 )
 from edgecut.medium import LogOddsFilter, MediumClassifier
-from edgecut.robot import Pose, RobotState, pr2_right_arm
+from edgecut.robot import RobotState, pr2_right_arm
 
 
 def stats(name: str, t: np.ndarray) -> str:
@@ -127,7 +127,7 @@ def main() -> None:
         offset, _ = c.correct(i * 24 // total, i / total, states[i], nominal[i])
         commanded = nominal[i].copy()
         commanded[:3] += offset
-        return arm.ik_step(q, Pose.from_array(commanded), dt=dt, posture_gain=0.0)
+        return arm.ik_step(q, commanded, dt=dt, posture_gain=0.0)  # a (7,) pose array
 
     def tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(ctl, i, q)

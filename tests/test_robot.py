@@ -394,8 +394,18 @@ def test_bad_q_is_refused() -> None:
 def test_bad_ik_arguments_are_refused() -> None:
     target = ARM.fk(ARM.posture)
     q = ARM.posture
-    with pytest.raises(InvalidValueError, match="target must be a Pose; got array"):
-        ARM.ik_step(q, target.as_array())  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match=r"target must be a Pose or a \(7,\) array"):
+        ARM.ik_step(q, target.as_array().tolist())  # type: ignore[arg-type]
+    with pytest.raises(ShapeError, match=r"a must have shape \(7,\)"):
+        ARM.ik_step(q, target.as_array()[:6])
+    with pytest.raises(InvalidValueError, match="quaternion must be a unit quaternion"):
+        ARM.ik_step(q, np.r_[target.position, 2.0, 0.0, 0.0, 0.0])
+    with pytest.raises(InvalidValueError, match="must be finite"):
+        ARM.ik_step(q, np.r_[np.nan, target.as_array()[1:]])
+    # The settings of the last call are kept; a refused value is still refused after it.
+    ARM.ik_step(q, target, iterations=1)
+    with pytest.raises(InvalidValueError, match="iterations must be an int >= 1; got True"):
+        ARM.ik_step(q, target, iterations=True)
     with pytest.raises(InvalidValueError, match=r"dt must be finite and > 0; got 0"):
         ARM.ik_step(q, target, dt=0.0)
     with pytest.raises(InvalidValueError, match=r"damping must be finite and >= 0"):
@@ -773,3 +783,22 @@ def test_ik_chain_refuses_a_bad_block() -> None:
         ARM.ik_chain(ARM.posture, np.zeros(7))
     with pytest.raises(InvalidValueError):
         ARM.ik_chain(ARM.posture, np.zeros((2, 7)))  # a zero quaternion
+
+
+def test_ik_takes_a_pose_array_as_its_pose() -> None:
+    """The (7,) array path of the control loop steps exactly as the Pose does."""
+    rng = np.random.default_rng(4)
+    q = ARM.posture
+    for _ in range(20):
+        a = ARM.fk(q + rng.normal(0.0, 0.05, 7)).as_array()
+        target = Pose.from_array(a)  # what the array stands for: its quaternion renormalised
+        for dt in (None, 0.001):
+            step = ARM.ik_step(q, target, dt=dt, posture_gain=0.0)
+            assert np.array_equal(ARM.ik_step(q, a, dt=dt, posture_gain=0.0), step)
+        assert np.array_equal(ARM.pose_error(q, a), ARM.pose_error(q, target))
+        # an unnormalised quaternion within the tolerance: renormalised as Pose does
+        b = a.copy()
+        b[3:] *= 1.0 + 5e-4
+        assert np.array_equal(
+            ARM.ik_step(q, b, dt=0.001), ARM.ik_step(q, Pose.from_array(b), dt=0.001)
+        )

@@ -36,24 +36,25 @@ Where the limits come from:
 
 from __future__ import annotations
 
+import contextlib
 import math
 import os
-import xml.etree.ElementTree as ET
 from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
 import numpy.typing as npt
 
-from edgecut._validation import as_finite_array, check_in_range, check_positive
-from edgecut.exceptions import InvalidValueError, ShapeError, UnknownNameError
+from edgecut._validation import check_in_range, check_positive
+from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.robot.base import Pose
 from edgecut.robot.compiled import ik_arguments, ik_chain, ik_steps
 from edgecut.robot.kinematics import ArmKinematics, _readonly
 from edgecut.robot.urdf import (
     UrdfJointLimits,
+    compile_arm_file,
     load_urdf_spec,
     read_urdf_limits,
     velocity_limit_numeric_name,
@@ -133,6 +134,8 @@ class ArmModel(ArmKinematics):
     so it is not thread-safe: give each thread its own.
     """
 
+    _last_settings: tuple[Any, tuple[np.ndarray | None, float, float, float]] | None = None
+
     # ------------------------------------------------------------------ constructors
     @classmethod
     def from_file(
@@ -176,42 +179,7 @@ class ArmModel(ArmKinematics):
             InvalidValueError: If the file is missing or MuJoCo cannot load or compile it.
             UnknownNameError: If ``tool_link`` or another name does not exist.
         """
-        file = Path(path)
-        if not file.is_file():
-            raise InvalidValueError(
-                f"path must be an existing MJCF or URDF file; got {str(path)!r}"
-            )
-        try:
-            tag = ET.parse(file).getroot().tag
-        except ET.ParseError as exc:
-            raise InvalidValueError(f"path {str(path)!r} must be an XML file; got: {exc}") from None
-        if tag == "robot":
-            spec = load_urdf_spec(file)
-        elif tag == "mujoco":
-            try:
-                spec = mujoco.MjSpec.from_file(str(file))
-            except ValueError as exc:
-                raise InvalidValueError(f"path {str(path)!r}: MuJoCo refused it: {exc}") from None
-        else:
-            raise InvalidValueError(
-                f"path {str(path)!r} must be MJCF (<mujoco>) or URDF (<robot>); got <{tag}>"
-            )
-        if tool_link is not None:
-            offset = as_finite_array(tool_offset, "tool_offset", shape=(3,))
-            try:
-                quat = Pose(offset, as_finite_array(tool_quaternion, "tool_quaternion")).quaternion
-            except InvalidValueError as exc:
-                raise InvalidValueError(f"tool_quaternion: {exc}") from None
-            body = spec.body(str(tool_link))
-            if body is None:
-                raise UnknownNameError("body", tool_link, [b.name for b in spec.bodies])
-            body.add_site(name=str(tool_site), pos=offset.tolist(), quat=quat.tolist())
-        try:
-            model = spec.compile()
-        except ValueError as exc:
-            raise InvalidValueError(
-                f"path {str(path)!r}: MuJoCo could not compile it: {exc}"
-            ) from None
+        model = compile_arm_file(path, tool_site, tool_link, tool_offset, tool_quaternion)
         return cls(model, tool_site, root_body, joint_names, posture, velocity_limit=velocity_limit)
 
     def _solve(
@@ -342,14 +310,22 @@ class ArmModel(ArmKinematics):
     def _ik_settings(
         self, dt: float | None, damping: float, posture_gain: float, iterations: int
     ) -> tuple[np.ndarray | None, float, float, float]:
-        """``ik_step``'s settings checked: (inverse velocity limits, 1 / dt, λ², posture gain)."""
+        """``ik_step``'s settings checked: (inverse velocity limits, 1 / dt, λ², posture gain).
+
+        The last ones are kept, since the control loop passes the same settings every tick.
+        """
+        key = (dt, type(dt), damping, type(damping), posture_gain, iterations, type(iterations))
+        with contextlib.suppress(TypeError, ValueError):  # an array-valued setting
+            if self._last_settings is not None and self._last_settings[0] == key:
+                return self._last_settings[1]
         lam = check_positive(damping, "damping", allow_zero=True)
         kpost = check_in_range(posture_gain, "posture_gain", 0.0, 1.0)
         if isinstance(iterations, bool) or not isinstance(iterations, int) or iterations < 1:
             raise InvalidValueError(f"iterations must be an int >= 1; got {iterations!r}")
-        if dt is None:
-            return None, 1.0, lam * lam, kpost
-        return self._inv_velocity, 1.0 / check_positive(dt, "dt"), lam * lam, kpost
+        inv_dt = 1.0 if dt is None else 1.0 / check_positive(dt, "dt")
+        settings = (None if dt is None else self._inv_velocity, inv_dt, lam * lam, kpost)
+        self._last_settings = (key, settings)
+        return settings
 
     def ik_chain(
         self,
@@ -377,19 +353,19 @@ class ArmModel(ArmKinematics):
         rows = np.asarray(targets, dtype=np.float64)
         if rows.ndim != 2 or rows.shape[1] != 7 or rows.shape[0] < 1:
             raise ShapeError(f"targets must have shape (r, 7), r >= 1; got shape {rows.shape}")
-        poses = [Pose.from_array(row) for row in rows]
+        poses = [self._check_target(row) for row in rows]
         qa = self._check_vector(q, "q")
         settings = self._ik_settings(dt, damping, posture_gain, iterations)
         out = np.empty((len(poses), self._n))
         if self._compiled:
-            tpos = np.array([pose.position for pose in poses])
-            tquat = np.array([pose.quaternion for pose in poses])
+            tpos = np.array([pose[0] for pose in poses])
+            tquat = np.array([pose[1] for pose in poses])
             head, fixed = ik_arguments(self, *settings)
             ik_chain(iterations, *head[:4], qa, tpos, tquat, *head[4:], *fixed, out)  # type: ignore[call-arg]
             return out
-        for k, pose in enumerate(poses):
+        for k, (tpos_k, tquat_k) in enumerate(poses):
             for _ in range(iterations):
-                qa = self._step(qa, pose.position, pose.quaternion, *settings)
+                qa = self._step(qa, tpos_k, tquat_k, *settings)
             out[k] = qa
         return out
 
@@ -397,7 +373,7 @@ class ArmModel(ArmKinematics):
     def ik_step(
         self,
         q: npt.ArrayLike,
-        target: Pose,
+        target: Pose | np.ndarray,
         *,
         dt: float | None = None,
         damping: float = DEFAULT_DAMPING,
@@ -408,7 +384,8 @@ class ArmModel(ArmKinematics):
 
         Args:
             q: (n_joints,) current joint positions [rad].
-            target: Target tool pose in the root frame.
+            target: Target tool pose in the root frame: a :class:`Pose` or its (7,) array
+                ``[x, y, z, qw, qx, qy, qz]`` (the control loop's fast path).
             dt: Control period [s]; when given, the step is scaled down so that
                 ``|Δq_i| / dt <= velocity_limit_i`` for every joint.
             damping: DLS damping λ >= 0 [m, rad].
@@ -422,24 +399,22 @@ class ArmModel(ArmKinematics):
 
         Raises:
             ShapeError: If ``q`` has the wrong shape.
-            InvalidValueError: If ``q`` is not finite, ``target`` is not a :class:`Pose`,
-                or ``dt``, ``damping``, ``posture_gain`` or ``iterations`` is out of range.
+            InvalidValueError: If ``q`` is not finite, ``target`` is not a pose, or ``dt``,
+                ``damping``, ``posture_gain`` or ``iterations`` is out of range.
         """
-        t = self._check_target(target)
+        tpos, tquat = self._check_target(target)
         qa = self._check_vector(q, "q")
         inv_limit, inv_dt, lam2, kpost = self._ik_settings(dt, damping, posture_gain, iterations)
         if self._compiled:
-            return self._compiled_steps(
-                iterations, qa, t.position, t.quaternion, inv_limit, inv_dt, lam2, kpost
-            )
+            return self._compiled_steps(iterations, qa, tpos, tquat, inv_limit, inv_dt, lam2, kpost)
         for _ in range(iterations):
-            qa = self._step(qa, t.position, t.quaternion, inv_limit, inv_dt, lam2, kpost)
+            qa = self._step(qa, tpos, tquat, inv_limit, inv_dt, lam2, kpost)
         return qa
 
     def ik(
         self,
         q0: npt.ArrayLike,
-        target: Pose,
+        target: Pose | np.ndarray,
         *,
         max_iters: int = 500,
         position_tolerance: float = 1e-5,
@@ -455,7 +430,8 @@ class ArmModel(ArmKinematics):
 
         Args:
             q0: (n_joints,) initial joint positions [rad] (clipped to the limits).
-            target: Target tool pose in the root frame.
+            target: Target tool pose in the root frame: a :class:`Pose` or its (7,) array
+                ``[x, y, z, qw, qx, qy, qz]`` (the control loop's fast path).
             max_iters: Maximum number of steps, >= 1.
             position_tolerance: Convergence threshold on the position error [m].
             orientation_tolerance: Convergence threshold on the rotation angle [rad].
@@ -467,7 +443,7 @@ class ArmModel(ArmKinematics):
             The joints reached, whether they converged, the remaining errors and the
             number of steps.
         """
-        t = self._check_target(target)
+        tpos, tquat = self._check_target(target)
         q = np.clip(self._check_vector(q0, "q0"), self._lower, self._upper)
         if isinstance(max_iters, bool) or not isinstance(max_iters, int) or max_iters < 1:
             raise InvalidValueError(f"max_iters must be an int >= 1; got {max_iters!r}")
@@ -476,7 +452,6 @@ class ArmModel(ArmKinematics):
         lam = check_positive(damping, "damping", allow_zero=True)
         kpost = check_in_range(posture_gain, "posture_gain", 0.0, 1.0)
         inv_step = 1.0 / check_positive(max_step, "max_step")
-        tpos, tquat = t.position, t.quaternion
         iterations = 0
         for _ in range(max_iters):
             q_next = self._step(q, tpos, tquat, self._ones, inv_step, lam * lam, kpost)
@@ -487,7 +462,7 @@ class ArmModel(ArmKinematics):
                 break
             q = q_next
             iterations += 1
-        err = self.pose_error(q, t)
+        err = self.pose_error(q, target)
         pos_err = float(np.linalg.norm(err[:3]))
         rot_err = float(np.linalg.norm(err[3:]))
         return IKResult(

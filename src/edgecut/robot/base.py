@@ -21,7 +21,15 @@ from edgecut.exceptions import InvalidValueError, ShapeError
 if TYPE_CHECKING:
     from edgecut.robot.arm import ArmModel
 
-__all__ = ["Pose", "Robot", "RobotState", "StateBlock", "UNKNOWN_OUTCOME", "rotation_matrix"]
+__all__ = [
+    "Pose",
+    "Robot",
+    "RobotState",
+    "StateBlock",
+    "UNKNOWN_OUTCOME",
+    "pose_parts",
+    "rotation_matrix",
+]
 
 #: The outcome of a trial on a robot that judges nothing (a real arm without ground truth):
 #: not known until a person labels it, and never taken for a success.
@@ -37,6 +45,25 @@ def rotation_matrix(quaternion: np.ndarray) -> np.ndarray:
     r = np.empty(9)
     mujoco.mju_quat2Mat(r, quaternion)
     return r.reshape(3, 3)
+
+
+def pose_parts(a: object) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(position, quaternion)``, new arrays, of a (7,) float64 pose array; ``None`` if not one.
+
+    The fast path of the control loop: ``None`` for anything but a finite float64 (7,)
+    array whose quaternion's norm is within :data:`QUATERNION_NORM_TOLERANCE` of 1 (the
+    full checks, :meth:`Pose.from_array`, then name the fault). The quaternion comes
+    renormalised. Scalar arithmetic, since numpy's per-call cost dominates on 7 numbers;
+    the sum of squares in this order is the one ``q @ q`` gives, to the bit.
+    """
+    if not (isinstance(a, np.ndarray) and a.shape == (7,) and a.dtype == np.float64):
+        return None
+    x, y, z, qw, qx, qy, qz = a.tolist()
+    n2 = qw * qw + qx * qx + qy * qy + qz * qz
+    if not math.isfinite(x + y + z + n2) or abs(math.sqrt(n2) - 1.0) > QUATERNION_NORM_TOLERANCE:
+        return None
+    n = math.sqrt(n2)
+    return np.array((x, y, z)), np.array((qw / n, qx / n, qy / n, qz / n))
 
 
 def _readonly(a: np.ndarray) -> np.ndarray:
@@ -76,8 +103,8 @@ class Pose:
     def _trusted(cls, position: np.ndarray, quaternion: np.ndarray) -> Pose:
         """Wrap arrays already known to be valid, owned and unit (the 1 kHz path)."""
         pose = object.__new__(cls)
-        position.flags.writeable = False
-        quaternion.flags.writeable = False
+        position.setflags(write=False)
+        quaternion.setflags(write=False)
         pose.__dict__.update(position=position, quaternion=quaternion)  # frozen: no setattr
         return pose
 
@@ -93,14 +120,9 @@ class Pose:
         The control loop calls this every tick, so a valid float array takes a fast path;
         anything else goes through the full checks, which raise the error.
         """
-        if isinstance(a, np.ndarray) and a.shape == (7,) and a.dtype == np.float64:
-            q = a[3:]
-            n2 = float(q @ q)
-            if (
-                math.isfinite(float(a @ a))
-                and abs(math.sqrt(n2) - 1.0) <= QUATERNION_NORM_TOLERANCE
-            ):
-                return cls._trusted(a[:3].copy(), q / math.sqrt(n2))
+        parts = pose_parts(a)
+        if parts is not None:
+            return cls._trusted(*parts)
         arr = as_finite_array(a, "a", shape=(7,))
         return cls(arr[:3], arr[3:])
 

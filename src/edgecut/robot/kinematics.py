@@ -17,7 +17,7 @@ import numpy.typing as npt
 
 from edgecut._validation import describe
 from edgecut.exceptions import InvalidValueError, ShapeError, UnknownNameError
-from edgecut.robot.base import Pose
+from edgecut.robot.base import Pose, pose_parts
 from edgecut.robot.compiled import ARM_FUNCTIONS, forward
 from edgecut.robot.urdf import velocity_limit_numeric_name
 
@@ -317,7 +317,7 @@ class ArmKinematics:
                 f"{name} must have shape ({self._n},) (one value per joint of "
                 f"{list(self._joint_names)}); got shape {arr.shape}"
             )
-        if not allow_inf and math.isfinite(arr.sum()):
+        if not allow_inf and math.isfinite(sum(arr.tolist())):
             return arr  # every element finite (see edgecut._validation.as_finite_array)
         ok = ~np.isnan(arr) if allow_inf else np.isfinite(arr)
         if not ok.all():
@@ -329,10 +329,20 @@ class ArmKinematics:
         return arr
 
     @staticmethod
-    def _check_target(target: object) -> Pose:
-        if not isinstance(target, Pose):
-            raise InvalidValueError(f"target must be a Pose; got {describe(target)}")
-        return target
+    def _check_target(target: object) -> tuple[np.ndarray, np.ndarray]:
+        """A target's (position, unit quaternion): a :class:`Pose` or its (7,) array."""
+        if isinstance(target, Pose):
+            return target.position, target.quaternion
+        if isinstance(target, np.ndarray):
+            parts = pose_parts(target)
+            if parts is None:  # the full checks, naming the fault
+                pose = Pose.from_array(target)
+                parts = pose.position, pose.quaternion
+            return parts
+        raise InvalidValueError(
+            f"target must be a Pose or a (7,) array [x, y, z, qw, qx, qy, qz]; got "
+            f"{describe(target)}"
+        )
 
     # ------------------------------------------------------------------ kinematics core
     def _set_q(self, q: np.ndarray) -> None:
@@ -456,22 +466,23 @@ class ArmKinematics:
         mujoco.mj_forward(m, d)
         return (d.qfrc_bias[self._dadr] - d.qfrc_gravcomp[self._dadr]).copy()
 
-    def pose_error(self, q: npt.ArrayLike, target: Pose) -> np.ndarray:
+    def pose_error(self, q: npt.ArrayLike, target: Pose | np.ndarray) -> np.ndarray:
         """The (6,) error from the tool at ``q`` to ``target`` (see :meth:`Pose.error_to`).
 
         Args:
             q: (n_joints,) joint positions [rad].
-            target: Target tool pose in the root frame.
+            target: Target tool pose in the root frame: a :class:`Pose` or its (7,) array
+                ``[x, y, z, qw, qx, qy, qz]`` (the control loop's fast path).
 
         Returns:
             New (6,) array: position error [m] then rotation vector [rad], root frame.
         """
-        t = self._check_target(target)
+        tpos, tquat = self._check_target(target)
         qa = self._check_vector(q, "q")
         self._set_q(qa)
         mujoco.mj_kinematics(self._model, self._data)
         self._pose_into()
-        self._error_into(t.position, t.quaternion)
+        self._error_into(tpos, tquat)
         return self._err.copy()
 
     def __repr__(self) -> str:

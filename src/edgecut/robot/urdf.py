@@ -13,12 +13,15 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import mujoco
+import numpy.typing as npt
 
-from edgecut._validation import describe
-from edgecut.exceptions import InvalidValueError
+from edgecut._validation import as_finite_array, describe
+from edgecut.exceptions import InvalidValueError, UnknownNameError
+from edgecut.robot.base import Pose
 
 __all__ = [
     "UrdfJointLimits",
+    "compile_arm_file",
     "load_urdf_spec",
     "read_urdf_limits",
     "velocity_limit_numeric_name",
@@ -147,3 +150,49 @@ def load_urdf_spec(
         if lim.velocity is not None and lim.velocity > 0.0:
             spec.add_numeric(name=velocity_limit_numeric_name(name), data=[lim.velocity])
     return spec
+
+
+def compile_arm_file(
+    path: str | os.PathLike[str],
+    tool_site: str,
+    tool_link: str | None = None,
+    tool_offset: npt.ArrayLike = (0.0, 0.0, 0.0),
+    tool_quaternion: npt.ArrayLike = (1.0, 0.0, 0.0, 0.0),
+) -> mujoco.MjModel:
+    """The compiled model of an MJCF or URDF file, with a tool site added to ``tool_link``.
+
+    What :meth:`edgecut.robot.ArmModel.from_file` loads (its arguments, its errors).
+    """
+    file = Path(path)
+    if not file.is_file():
+        raise InvalidValueError(f"path must be an existing MJCF or URDF file; got {str(path)!r}")
+    try:
+        tag = ET.parse(file).getroot().tag
+    except ET.ParseError as exc:
+        raise InvalidValueError(f"path {str(path)!r} must be an XML file; got: {exc}") from None
+    if tag == "robot":
+        spec = load_urdf_spec(file)
+    elif tag == "mujoco":
+        try:
+            spec = mujoco.MjSpec.from_file(str(file))
+        except ValueError as exc:
+            raise InvalidValueError(f"path {str(path)!r}: MuJoCo refused it: {exc}") from None
+    else:
+        raise InvalidValueError(
+            f"path {str(path)!r} must be MJCF (<mujoco>) or URDF (<robot>); got <{tag}>"
+        )
+    if tool_link is not None:
+        offset = as_finite_array(tool_offset, "tool_offset", shape=(3,))
+        try:
+            quat = Pose(offset, as_finite_array(tool_quaternion, "tool_quaternion")).quaternion
+        except InvalidValueError as exc:
+            raise InvalidValueError(f"tool_quaternion: {exc}") from None
+        body = spec.body(str(tool_link))
+        if body is None:
+            raise UnknownNameError("body", tool_link, [b.name for b in spec.bodies])
+        body.add_site(name=str(tool_site), pos=offset.tolist(), quat=quat.tolist())
+    try:
+        model = spec.compile()
+    except ValueError as exc:
+        raise InvalidValueError(f"path {str(path)!r}: MuJoCo could not compile it: {exc}") from None
+    return model
