@@ -60,6 +60,7 @@ import numpy as np
 import numpy.typing as npt
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
+from edgecut.control.compiled import FastCorrection, fast_path
 from edgecut.control.pi import PIGains
 from edgecut.control.schedules import GainSchedule
 from edgecut.exceptions import InvalidValueError, ShapeError
@@ -118,6 +119,9 @@ class UncertaintyFeedback:
             docstring); needs ``force_estimate``. 0, the paper's, leaves it off.
         pi: The gains of ``law="pi"`` (:class:`~edgecut.control.pi.PIGains`); required
             by it and refused by the other laws.
+        compiled: The tick in one compiled call where the parts allow it
+            (:mod:`edgecut.control.compiled`; ``None``, the default), or always the Python
+            path (``False``, the reference; the two give the same corrections to the bit).
 
     Raises:
         InvalidValueError: If the classifier has no ``proba_one``, a limit is out of range,
@@ -141,6 +145,7 @@ class UncertaintyFeedback:
         setpoint: float = 0.5,
         contact_gain: float = 0.0,
         pi: PIGains | None = None,
+        compiled: bool | None = None,
     ) -> None:
         self.setpoint = check_in_range(setpoint, "setpoint", 1e-6, 1.0 - 1e-6)
         if law not in ("proportional", "integral", "pi"):
@@ -207,6 +212,7 @@ class UncertaintyFeedback:
         self.force_estimate = force_estimate
         self.n_joints = int(n_joints)
         self.name = name
+        self.compiled = compiled is not False
         self.reset()
 
     def reset(self) -> None:
@@ -223,6 +229,8 @@ class UncertaintyFeedback:
         self.abort_reason: str | None = None
         if self.belief_filter is not None:
             self.belief_filter.reset()
+        # Laid out at each trial's start, so a classifier refitted in between is used.
+        self._fast = fast_path(self) if self.compiled else None
 
     def _event(self, t: float, what: str, **extra: Any) -> None:
         self.events.append({"t": float(t), "what": what, **extra})
@@ -268,6 +276,51 @@ class UncertaintyFeedback:
             ``(offset, belief)``: the (3,) position correction (m), finite and within the
             limits, and the belief used (the last valid one when the efforts were unusable).
         """
+        if self._fast is not None:
+            done = self._correct_fast(self._fast, time_index, phase, state, nominal)
+            if done is not None:
+                return done
+        return self._correct(time_index, phase, state, nominal)
+
+    def _correct_fast(
+        self, fast: FastCorrection, time_index: int, phase: float, state: RobotState, nominal: Any
+    ) -> tuple[np.ndarray, float] | None:
+        """The tick in one compiled call; ``None`` leaves it to the Python path, unchanged."""
+        effort = state.effort
+        if (
+            type(effort) is not np.ndarray
+            or effort.dtype != np.float64
+            or effort.shape != (fast.n_raw,)
+            or type(nominal) is not np.ndarray
+            or nominal.dtype != np.float64
+            or nominal.shape != (7,)
+            or type(time_index) is not int
+            or (self._last_stamp is not None and state.stamp == self._last_stamp)
+        ):
+            return None
+        k = time_index - fast.t0
+        if not 0 <= k < len(fast.intercepts):
+            return None
+        t = float(state.t)
+        since = 0.0 if self._last_t is None else t - self._last_t
+        if fast(k, float(phase), state.q, effort, nominal, self._s, since) != 0:
+            return None
+        out = fast.out
+        if self.force_limit is not None and out[5] > self.force_limit and self.abort_reason is None:
+            return None
+        self._last_stamp = state.stamp
+        self._bad_run = 0
+        if self.law != "proportional":
+            self._last_t = t
+            self._s = float(out[4])
+        self._offset = out[:3].copy()
+        self._belief = p = float(out[3])
+        return self._offset.copy(), p
+
+    def _correct(
+        self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """The Python path of :meth:`correct`: the reference, and every faulty tick."""
         effort = np.asarray(state.effort, dtype=np.float64)
         if effort.shape != (self.n_joints,):
             return self._bad(state, f"effort of shape {effort.shape}, expected ({self.n_joints},)")
@@ -283,10 +336,13 @@ class UncertaintyFeedback:
             self.force_limit is not None or self.contact_gain > 0.0
         ):
             force = np.asarray(self.force_estimate(state), dtype=np.float64)
-            if force.shape != (3,) or not math.isfinite(float(force.sum())):
+            if force.shape != (3,) or not math.isfinite(sum(force.tolist())):
                 return self._bad(state, f"unusable force estimate {force.tolist()}")
+            # Scalar arithmetic on 3-vectors (numpy's per-call cost is the tick's); the
+            # products summed in this order are what ``@`` gives, to the bit.
+            fx, fy, fz = force.tolist()
         if self.force_limit is not None and force is not None:
-            fmag = math.sqrt(float(force @ force))
+            fmag = math.sqrt(fx * fx + fy * fy + fz * fz)
             if fmag > self.force_limit and self.abort_reason is None:
                 self.abort_reason = (
                     f"external force estimate {fmag:.1f} N above force_limit "
@@ -295,9 +351,10 @@ class UncertaintyFeedback:
                 self._event(state.t, "abort", reason=self.abort_reason)
                 return self._offset.copy(), self._belief
         d = self._direction(float(phase), state, nominal)
+        dx, dy, dz = d.tolist()
         contact = 0.0
         if self.contact_gain > 0.0 and force is not None:
-            contact = self.contact_gain * float(force @ d)
+            contact = self.contact_gain * (fx * dx + fy * dy + fz * dz)
         try:
             p = self.belief(effort, int(time_index), contact)
         except InvalidValueError as exc:
@@ -312,7 +369,8 @@ class UncertaintyFeedback:
         gain = self.schedule.gain
         if self.law == "proportional":
             # |offset| <= gain: for the paper's set point 0.5 since p is in [0, 1], else clamped.
-            offset = min(max(2.0 * gain * (p - self.setpoint), -gain), gain) * d
+            s = min(max(2.0 * gain * (p - self.setpoint), -gain), gain)
+            offset = np.array((s * dx, s * dy, s * dz))  # ``s * d``, to the bit
         else:
             # The integral and PI laws: the time since the last correction.
             t = float(state.t)
@@ -321,7 +379,7 @@ class UncertaintyFeedback:
             if self.law == "pi":
                 assert self.pi is not None
                 s, self._s = self.pi.step(self._s, p - self.setpoint, since, float(phase), gain)
-                offset = s * d
+                offset = np.array((s * dx, s * dy, s * dz))
             else:
                 dt = min(max(since, 0.0), 0.1)
                 assert self.rate is not None

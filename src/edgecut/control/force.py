@@ -69,4 +69,6 @@ def jacobian_force_estimate(
         jac_s = arm.jacobian(q)
         return -np.asarray(np.linalg.lstsq(jac_s.T, tau, rcond=None)[0][:3])
 
+    if not weight:  # the controller's compiled tick calls tool_force itself with these
+        estimate.kernel_args = (ARM_FUNCTIONS, model, data, arm._site_id, fixed)  # type: ignore[attr-defined]
     return estimate

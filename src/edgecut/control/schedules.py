@@ -13,6 +13,7 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+from numba import njit
 
 from edgecut._validation import as_finite_array, check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
@@ -29,6 +30,40 @@ __all__ = [
 
 Frame = Literal["world", "tool"]
 """The frame a schedule's direction is given in."""
+
+
+@njit(cache=True, nogil=True)
+def _radial_direction(
+    center: np.ndarray, tool_point: np.ndarray, pose: np.ndarray, out: np.ndarray, normalise: bool
+) -> bool:
+    """``out`` = the unit vector from ``pose``'s ``tool_point`` to ``center``; False at it.
+
+    One compiled call for the control tick (a dozen numpy calls on 3-vectors cost more
+    than the arithmetic): the quaternion (w, x, y, z) normalised (unless it is a
+    :class:`Pose`'s, already unit), its rotation matrix by ``mju_quat2Mat``'s formula, the
+    point, the direction.
+    """
+    w, x, y, z = pose[3], pose[4], pose[5], pose[6]
+    if normalise:
+        n = math.sqrt(w * w + x * x + y * y + z * z)
+        w, x, y, z = w / n, x / n, y / n, z / n
+    r00, r11, r22 = (
+        w * w + x * x - y * y - z * z,
+        w * w - x * x + y * y - z * z,
+        w * w - x * x - y * y + z * z,
+    )
+    r01, r02 = 2.0 * (x * y - w * z), 2.0 * (x * z + w * y)
+    r10, r12 = 2.0 * (x * y + w * z), 2.0 * (y * z - w * x)
+    r20, r21 = 2.0 * (x * z - w * y), 2.0 * (y * z + w * x)
+    tx, ty, tz = tool_point[0], tool_point[1], tool_point[2]
+    vx = center[0] - (pose[0] + (r00 * tx + r01 * ty + r02 * tz))
+    vy = center[1] - (pose[1] + (r10 * tx + r11 * ty + r12 * tz))
+    vz = center[2] - (pose[2] + (r20 * tx + r21 * ty + r22 * tz))
+    norm = math.sqrt(vx * vx + vy * vy + vz * vz)
+    if norm < 1e-9:
+        return False
+    out[0], out[1], out[2] = vx / norm, vy / norm, vz / norm
+    return True
 
 
 def _unit(v: npt.ArrayLike, name: str) -> np.ndarray:
@@ -246,23 +281,21 @@ class RadialSchedule(GainSchedule):
     ) -> np.ndarray:
         if tool_pose is None:
             self.local_direction(phase)  # raises, naming what is missing
+        normalise = not isinstance(tool_pose, Pose)
         if isinstance(tool_pose, Pose):
-            position, quaternion = tool_pose.position, tool_pose.quaternion
+            arr = tool_pose.as_array()
         else:  # a (7,) pose array, as the controller has it: normalised as Pose does
             arr = np.asarray(tool_pose, dtype=np.float64)
             if arr.shape != (7,):
                 raise ShapeError(f"tool_pose must be a Pose or a (7,) array; got {arr.shape}")
-            q = arr[3:]
-            position, quaternion = arr[:3], q / math.sqrt(float(q @ q))
-        point = position + rotation_matrix(quaternion) @ self.tool_point
-        v = self.center - point
-        norm = math.sqrt(float(v @ v))
-        if norm < 1e-9:
+        out = np.empty(3)
+        if not _radial_direction(self.center, self.tool_point, arr, out, normalise):
+            point = arr[:3] + rotation_matrix(arr[3:] / np.linalg.norm(arr[3:])) @ self.tool_point
             raise InvalidValueError(
                 f"RadialSchedule: the tool point {point.tolist()} is at the centre "
                 f"{self.center.tolist()}; the direction to it is undefined"
             )
-        return v / norm
+        return out
 
     def to_dict(self) -> dict[str, Any]:  # noqa: D102
         return {
