@@ -124,8 +124,9 @@ def main() -> None:
     ]
 
     def tick_with(c: UncertaintyFeedback, i: int, q: np.ndarray) -> np.ndarray:
-        offset, _ = c.correct(i * 24 // total, i / total, states[i], nominal[i])
-        commanded = nominal[i].copy()
+        row = nominal[i]
+        offset, _ = c.correct(i * 24 // total, i / total, states[i], row)
+        commanded = row.copy()
         commanded[:3] += offset
         return arm.ik_step(q, commanded, dt=dt, posture_gain=0.0)  # a (7,) pose array
 

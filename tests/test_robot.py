@@ -402,6 +402,8 @@ def test_bad_ik_arguments_are_refused() -> None:
         ARM.ik_step(q, np.r_[target.position, 2.0, 0.0, 0.0, 0.0])
     with pytest.raises(InvalidValueError, match="must be finite"):
         ARM.ik_step(q, np.r_[np.nan, target.as_array()[1:]])
+    with pytest.raises(InvalidValueError, match=r"q must be finite.*index 3"):
+        ARM.ik_step(np.r_[q[:3], np.inf, q[4:]], target.as_array())
     # The settings of the last call are kept; a refused value is still refused after it.
     ARM.ik_step(q, target, iterations=1)
     with pytest.raises(InvalidValueError, match="iterations must be an int >= 1; got True"):

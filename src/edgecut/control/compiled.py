@@ -3,7 +3,7 @@ r"""The correction of one tick in one compiled call: :class:`UncertaintyFeedback
 At 1 kHz the controller's arithmetic is a few hundred floating-point operations; in Python
 each of the dozen numpy calls on 3- and 7-vectors it took cost more than all of them. For
 the configurations the improved controllers use, :func:`correction` does the whole tick in
-Numba: the force on the tool from the efforts (:func:`edgecut.robot.compiled.tool_force`),
+Numba: the force on the tool from the efforts (:func:`edgecut.robot.compiled_force.tool_force`),
 the schedule's direction (a fixed world direction, or the radial one of
 :class:`~edgecut.control.RadialSchedule`), the classifier's logistic model at the time index
 (its folded table, :meth:`edgecut.medium.MediumClassifier.proba_one`), the contact term, and
@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from edgecut.control.schedules import RadialSchedule, _radial_direction
-from edgecut.robot.compiled import tool_force
+from edgecut.robot.compiled_force import tool_force
 
 __all__ = ["FastCorrection", "correction", "fast_path"]
 
@@ -37,11 +37,10 @@ __all__ = ["FastCorrection", "correction", "fast_path"]
 OK, BAD_EFFORT, SINGULAR, BAD_FORCE, AT_CENTRE, BAD_BELIEF = 0, 1, 2, 3, 4, 5
 #: ``law`` codes.
 PROPORTIONAL, INTEGRAL, PI = 0, 1, 2
-#: Slots of ``params``: the controller's constants, then the tick's state.
+#: Slots of ``params``: the controller's constants.
 (_CONTACT, _GAIN, _SETPOINT, _LAW, _RATE, _BACK_GAIN, _APPROACH_GAIN, _BACK_RATE) = range(8)
 (_APPROACH_RATE, _END_CAP, _END_PHASE, _MAX_DT, _ENTRY_BIAS, _ENTRY_PHASE) = range(8, 14)
-_S, _SINCE, _PHASE = 14, 15, 16
-N_PARAMS = 17
+N_PARAMS = 14
 
 
 @njit(cache=True, nogil=True)
@@ -70,6 +69,9 @@ def correction(
     nominal: np.ndarray,
     direction: np.ndarray,
     params: np.ndarray,
+    s_i: float,
+    since: float,
+    phase: float,
     force: np.ndarray,
     out: np.ndarray,
 ) -> int:
@@ -92,7 +94,10 @@ def correction(
         tool_point: (3,) its point in the tool frame.
         nominal: (7,) the nominal tool pose.
         direction: (3,) a unit world direction (when not ``radial``).
-        params: (:data:`N_PARAMS`,) constants and state (see the slot names).
+        params: (:data:`N_PARAMS`,) the controller's constants (see the slot names).
+        s_i: The law's state: the integrator (m).
+        since: Seconds since the last correction.
+        phase: Fraction of the nominal path done.
         force: (3,) work array: the force estimate.
         out: (6,) result.
 
@@ -134,18 +139,16 @@ def correction(
     if not math.isfinite(p):
         return BAD_BELIEF
     gain, e, law = params[_GAIN], p - params[_SETPOINT], params[_LAW]
-    s_i = params[_S]
     if law == PROPORTIONAL:
         s = min(max(2.0 * gain * e, -gain), gain)
     elif law == INTEGRAL:
-        dt = min(max(params[_SINCE], 0.0), 0.1)
+        dt = min(max(since, 0.0), 0.1)
         s_i = min(max(s_i + 2.0 * params[_RATE] * dt * e, -gain), gain)
         s = s_i
     else:  # PIGains.step
         up = e > 0.0
-        dt = min(max(params[_SINCE], 0.0), params[_MAX_DT])
+        dt = min(max(since, 0.0), params[_MAX_DT])
         rate = params[_BACK_RATE] if up else params[_APPROACH_RATE]
-        phase = params[_PHASE]
         floor = min(params[_ENTRY_BIAS], gain) if phase < params[_ENTRY_PHASE] else -gain
         s_i = min(max(s_i + rate * e * dt, floor), gain)
         k = params[_BACK_GAIN] if up else params[_APPROACH_GAIN]
@@ -182,7 +185,7 @@ class FastCorrection:
         pi = controller.pi
         law = {"proportional": PROPORTIONAL, "integral": INTEGRAL, "pi": PI}[controller.law]
         self.params = np.zeros(N_PARAMS)
-        self.params[: _APPROACH_RATE + 6] = [
+        self.params[:] = [
             controller.contact_gain,
             schedule.gain,
             controller.setpoint,
@@ -196,11 +199,11 @@ class FastCorrection:
             *((pi.end_phase, pi.max_dt, pi.entry_bias, pi.entry_phase) if pi else (0.0,) * 4),
         ]
         self.out = np.zeros(6)
-        # correction's arguments, the tick's own ones (0, 1, 2, 8, 13, 14) set per call
+        # correction's arguments, the tick's own ones (0-2, 8, 13, 14, 16-18) set per call
         self._args: list[Any] = [
             dummy, 0.0, dummy, self.use_force, self.fn, self.model, self.data, self.site_id,
             dummy, self.force_arrays, self.radial, self.center, self.tool_point, dummy,
-            dummy, self.params, np.zeros(3), self.out,
+            dummy, self.params, 0.0, 0.0, 0.0, np.zeros(3), self.out,
         ]  # fmt: skip
 
     def __call__(
@@ -208,15 +211,12 @@ class FastCorrection:
         s: float, since: float,
     ) -> int:  # fmt: skip
         """:func:`correction` at time-table row ``k``; the result in :attr:`out`."""
-        params = self.params
-        params[_S] = s
-        params[_SINCE] = since
-        params[_PHASE] = phase
         args = self._args
         args[0], args[1], args[2], args[8], args[13] = (
             effort, self.intercepts[k], self.weights[k], q, nominal
         )  # fmt: skip
         args[14] = self.center if self.radial else self.schedule.local_direction(phase)
+        args[16], args[17], args[18] = s, since, phase
         return int(correction(*args))
 
 

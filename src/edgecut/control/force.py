@@ -27,7 +27,7 @@ def jacobian_force_estimate(
     (:meth:`~edgecut.robot.ArmModel.gravity_torque`) are taken out of ``τ`` first.
 
     ``compiled`` (default: when the arm model is compiled) runs the kinematics, the Jacobian
-    and the solve in one Numba call (:func:`edgecut.robot.compiled.tool_force`, a few
+    and the solve in one Numba call (:func:`edgecut.robot.compiled_force.tool_force`, a few
     microseconds); ``False`` is the reference: the arm's :meth:`jacobian`, numpy's products
     and LAPACK's ``dposv``. The two agree to rounding (``tests/test_control.py``); a
     singular posture falls back to the least-squares solution in both.
@@ -51,7 +51,8 @@ def jacobian_force_estimate(
 
         return reference
 
-    from edgecut.robot.compiled import ARM_FUNCTIONS, tool_force
+    from edgecut.robot.compiled import ARM_FUNCTIONS
+    from edgecut.robot.compiled_force import tool_force
 
     model, data = arm._addresses
     n = arm.n_joints

@@ -18,9 +18,10 @@ from typing import Any
 import numpy as np
 from numba import njit
 
+from edgecut.robot.base import QUATERNION_NORM_TOLERANCE
 from edgecut.robot.mjlib import ADDRESS, ccall
 
-__all__ = ["ARM_FUNCTIONS", "forward", "ik_arguments", "ik_chain", "ik_steps", "tool_force"]
+__all__ = ["ARM_FUNCTIONS", "forward", "ik_arguments", "ik_chain", "ik_steps", "ik_steps_pose"]
 
 ARM_FUNCTIONS = np.array(
     [
@@ -47,6 +48,7 @@ _KIN, _COMPOS, _JACSITE, _MAT2QUAT, _MULQUAT, _NEGQUAT, _QUAT2VEL = 0, 1, 2, 3, 
 _MULMATMATT, _CHOLFACTOR, _CHOLSOLVE, _MULMATVEC, _MULMATTVEC = 7, 8, 9, 10, 11
 _MINDIAG = 1e-12
 _NULLSPACE_EPS = 1e-9
+_QUAT_TOLERANCE = QUATERNION_NORM_TOLERANCE
 
 
 @njit(cache=True, nogil=True, inline="always")
@@ -390,73 +392,65 @@ def ik_chain(
 
 
 @njit(cache=True, nogil=True)
-def tool_force(
+def ik_steps_pose(
+    iterations: int,
     fn: np.ndarray,
     model: int,
     data: int,
     site_id: int,
     q: np.ndarray,
-    tau: np.ndarray,
+    target: np.ndarray,
+    inv_limit: np.ndarray,
+    inv_scale: float,
+    lam2: float,
+    kpost: float,
     qpos: np.ndarray,
     qadr: np.ndarray,
     dadr: np.ndarray,
+    site_xpos: np.ndarray,
+    site_xmat: np.ndarray,
     root: np.ndarray,
+    root_quat_inv: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    posture: np.ndarray,
     jacp: np.ndarray,
     jacr: np.ndarray,
     jac: np.ndarray,
+    err: np.ndarray,
+    pose: np.ndarray,
     work: np.ndarray,
+    tquat: np.ndarray,
     out: np.ndarray,
 ) -> bool:
-    """The force on the tool from efforts ``tau`` at ``q``: ``F = -(J Jᵀ)⁻¹ J τ``, linear part.
+    """:func:`ik_steps` toward a (7,) pose array, checked as :func:`~edgecut.robot.base.pose_parts`.
 
-    Kinematics and the site Jacobian in the root frame (as :func:`ik_steps` builds it),
-    then the normal equations by a Cholesky factorisation of the (6, 6) ``J Jᵀ``. Returns
-    ``False``, with ``out`` untouched, when ``J Jᵀ`` is not positive definite (a singular
-    posture): the caller solves by least squares. ``work`` holds 48 floats.
+    ``False``, with nothing computed, when ``q`` is not finite or ``target`` is not a
+    finite pose whose quaternion's norm is within ``QUATERNION_NORM_TOLERANCE`` of 1: the
+    caller's full checks then name the fault. The quaternion is renormalised into
+    ``tquat`` (4) with the arithmetic of ``pose_parts``, so the step is the one the
+    Pose path takes, to the bit.
     """
-    m, d = np.uint64(model), np.uint64(data)
-    n = q.shape[0]
-    for j in range(n):
-        qpos[qadr[j]] = q[j]
-    ccall(fn[_KIN], (m, d))
-    _site_jacobian(fn, m, d, site_id, dadr, root, jacp, jacr, jac)
-    a = work[0:36].reshape(6, 6)
-    y = work[36:42]
-    x = work[42:48]
-    for r in range(6):
-        s = 0.0
-        for j in range(n):
-            s += jac[r, j] * tau[j]
-        y[r] = s
-        for c in range(r + 1):
-            s = 0.0
-            for j in range(n):
-                s += jac[r, j] * jac[c, j]
-            a[r, c] = s
-    for k in range(6):  # a = L Lᵀ, L in the lower triangle
-        s = a[k, k]
-        for j in range(k):
-            s -= a[k, j] * a[k, j]
-        if not s > 0.0:
-            return False
-        a[k, k] = np.sqrt(s)
-        for r in range(k + 1, 6):
-            s = a[r, k]
-            for j in range(k):
-                s -= a[r, j] * a[k, j]
-            a[r, k] = s / a[k, k]
-    for r in range(6):  # L z = y
-        s = y[r]
-        for j in range(r):
-            s -= a[r, j] * x[j]
-        x[r] = s / a[r, r]
-    for r in range(5, -1, -1):  # Lᵀ w = z
-        s = x[r]
-        for j in range(r + 1, 6):
-            s -= a[j, r] * x[j]
-        x[r] = s / a[r, r]
-    for i in range(3):
-        out[i] = -x[i]
+    total = 0.0
+    for v in q:
+        total += v
+    if not np.isfinite(total):
+        for v in q:
+            if not np.isfinite(v):
+                return False
+    w, x, y, z = target[3], target[4], target[5], target[6]
+    n2 = w * w + x * x + y * y + z * z
+    if not np.isfinite(target[0] + target[1] + target[2] + n2):
+        return False
+    n = np.sqrt(n2)
+    if abs(n - 1.0) > _QUAT_TOLERANCE:
+        return False
+    tquat[0], tquat[1], tquat[2], tquat[3] = w / n, x / n, y / n, z / n
+    ik_steps(
+        iterations, fn, model, data, site_id, q, target[0:3], tquat, inv_limit, inv_scale,
+        lam2, kpost, qpos, qadr, dadr, site_xpos, site_xmat, root, root_quat_inv, lower,
+        upper, posture, jacp, jacr, jac, err, pose, work, out,
+    )  # fmt: skip
     return True
 
 
