@@ -1,12 +1,13 @@
 """Time one full control tick (belief, correction, one IK step) against mink's IK step alone.
 
 One tick of the closed loop as :func:`edgecut.trial.run_trial` runs it at 1 kHz:
-``UncertaintyFeedback.correct`` (the classifier's ``proba_one`` on the efforts, the paper's
-two-phase schedule, the clamps), the corrected pose, and one ``ArmModel.ik_step`` with
-joint and velocity limits. The peer is mink's IK step on the same arm (``solve_ik`` with a
-frame task, a posture task and the same limits, daqp), in the same run. The classifier is
-a real ``MediumClassifier`` fitted to synthetic efforts (its cost does not depend on the
-data).
+``UncertaintyFeedback.correct`` (the classifier's logistic model on the efforts, the
+paper's two-phase schedule, the clamps: its compiled tick, :mod:`edgecut.control.compiled`;
+the servo's belief filter and integral law run in Python after it), the corrected pose as a
+(7,) array, and one ``ArmModel.ik_step`` toward it with joint and velocity limits. The peer
+is mink's IK step on the same arm (``solve_ik`` with a frame task, a posture task and the
+same limits, daqp), in the same run. The classifier is a real ``MediumClassifier`` fitted
+to synthetic efforts (its cost does not depend on the data).
 
 The same full tick with the improved controller's ingredients on (``servo``: the
 integral law with its set point, the log-odds belief filter) is timed beside it, and so

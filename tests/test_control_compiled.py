@@ -16,7 +16,7 @@ from edgecut.control import (
     jacobian_force_estimate,
 )
 from edgecut.control.compiled import fast_path
-from edgecut.medium import LogOddsFilter, MediumClassifier
+from edgecut.medium import HMMFilter, LogOddsFilter, MediumClassifier
 from edgecut.robot import RobotState, pr2_right_arm
 
 ARM = pr2_right_arm()
@@ -73,6 +73,28 @@ CONTROLLERS = {
     "contact-paper": lambda c: UncertaintyFeedback(
         CLF, _paper(), contact_gain=0.8, force_estimate=FORCE, setpoint=0.45, compiled=c
     ),
+    "servo-contact": lambda c: UncertaintyFeedback(
+        CLF,
+        _paper(),
+        belief_filter=LogOddsFilter(0.2),
+        law="integral",
+        rate=0.005,
+        setpoint=0.3,
+        contact_gain=0.5,
+        force_estimate=FORCE,
+        compiled=c,
+    ),  # fmt: skip
+    "filtered-radial-pi": lambda c: UncertaintyFeedback(
+        CLF,
+        _radial(),
+        belief_filter=HMMFilter(),
+        contact_gain=0.5,
+        force_estimate=FORCE,
+        law="pi",
+        setpoint=0.4,
+        pi=GAINS,
+        compiled=c,
+    ),  # fmt: skip
 }
 
 
@@ -96,7 +118,8 @@ def _run(ctl: UncertaintyFeedback, states: list[RobotState], nominal: np.ndarray
     out = []
     for i, s in enumerate(states):
         offset, p = ctl.correct(i % 24, i / len(states), s, nominal[i])
-        out.append((offset.tobytes(), p, ctl._s, ctl.abort_reason, len(ctl.events)))
+        filtered = None if ctl.belief_filter is None else ctl.belief_filter.belief  # type: ignore[attr-defined]
+        out.append((offset.tobytes(), p, ctl._s, ctl.abort_reason, len(ctl.events), filtered))
     return out
 
 
@@ -123,7 +146,7 @@ def test_faulty_ticks_take_the_python_path_and_record_the_same_events() -> None:
         object.__setattr__(s, "effort", np.array(effort))
     bad[7] = bad[6]  # a stale stamp
     nominal = np.tile(START.as_array(), (12, 1))
-    for name in ("robust", "integral"):
+    for name in ("robust", "integral", "servo-contact"):
         fast, ref = CONTROLLERS[name](None), CONTROLLERS[name](False)
         assert _run(fast, bad, nominal) == _run(ref, bad, nominal)
         assert fast.events == ref.events and fast.bad_ticks == ref.bad_ticks >= 2
@@ -160,7 +183,6 @@ def test_parts_the_kernel_does_not_know_keep_the_python_path() -> None:
     assert fast_path(UncertaintyFeedback(CLF, _paper())) is not None
     for ctl in (
         UncertaintyFeedback(Stub(), _paper()),  # type: ignore[arg-type]
-        UncertaintyFeedback(CLF, _paper(), belief_filter=LogOddsFilter(20.0)),
         UncertaintyFeedback(CLF, _paper(), workspace=box),
         UncertaintyFeedback(CLF, SideNormalSchedule()),
         UncertaintyFeedback(CLF, _paper(), contact_gain=0.5, force_estimate=weighty),

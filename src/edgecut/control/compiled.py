@@ -7,7 +7,9 @@ Numba: the force on the tool from the efforts (:func:`edgecut.robot.compiled_for
 the schedule's direction (a fixed world direction, or the radial one of
 :class:`~edgecut.control.RadialSchedule`), the classifier's logistic model at the time index
 (its folded table, :meth:`edgecut.medium.MediumClassifier.proba_one`), the contact term, and
-the law (proportional, integral or the PI law of :mod:`edgecut.control.pi`), in the order
+the law (proportional, integral or the PI law of :mod:`edgecut.control.pi`; a controller
+with a belief filter has the kernel stop at the belief and runs the filter and the law in
+Python), in the order
 and with the operations of the Python path, which stays the reference: the two agree to
 the bit on every input the fast path takes (``tests/test_control_compiled.py``).
 
@@ -15,8 +17,8 @@ The kernel changes nothing: it returns a status, and on anything but a clean tic
 non-finite effort, a singular posture, a force that is not finite, a tool point at the
 centre, a non-finite belief) :meth:`UncertaintyFeedback.correct` runs the Python path for
 that tick, which records the event and holds the correction exactly as before.
-:func:`fast_path` says whether a controller's parts allow the fast path at all (no belief
-filter, no workspace box, a world-frame schedule, a :class:`MediumClassifier` with a folded
+:func:`fast_path` says whether a controller's parts allow the fast path at all (no
+workspace box, a world-frame schedule, a :class:`MediumClassifier` with a folded
 table, a compiled force estimate on an arm that does not carry its weight, or none).
 """
 
@@ -72,6 +74,7 @@ def correction(
     s_i: float,
     since: float,
     phase: float,
+    belief_only: bool,
     force: np.ndarray,
     out: np.ndarray,
 ) -> int:
@@ -98,6 +101,8 @@ def correction(
         s_i: The law's state: the integrator (m).
         since: Seconds since the last correction.
         phase: Fraction of the nominal path done.
+        belief_only: Stop at the belief, ``out`` = ``[d (3), belief, -, |force|]``: a
+            controller with a belief filter runs the filter and the law in Python.
         force: (3,) work array: the force estimate.
         out: (6,) result.
 
@@ -138,6 +143,9 @@ def correction(
         p = _sigmoid(math.log(p / (1.0 - p)) + contact)
     if not math.isfinite(p):
         return BAD_BELIEF
+    if belief_only:
+        out[0], out[1], out[2], out[3] = dx, dy, dz, p
+        return OK
     gain, e, law = params[_GAIN], p - params[_SETPOINT], params[_LAW]
     if law == PROPORTIONAL:
         s = min(max(2.0 * gain * e, -gain), gain)
@@ -203,7 +211,8 @@ class FastCorrection:
         self._args: list[Any] = [
             dummy, 0.0, dummy, self.use_force, self.fn, self.model, self.data, self.site_id,
             dummy, self.force_arrays, self.radial, self.center, self.tool_point, dummy,
-            dummy, self.params, 0.0, 0.0, 0.0, np.zeros(3), self.out,
+            dummy, self.params, 0.0, 0.0, 0.0, controller.belief_filter is not None,
+            np.zeros(3), self.out,
         ]  # fmt: skip
 
     def __call__(
@@ -223,15 +232,15 @@ class FastCorrection:
 def fast_path(controller: Any) -> FastCorrection | None:
     """The fast path of an :class:`~edgecut.control.UncertaintyFeedback`, or ``None``.
 
-    ``None`` (the Python path every tick) unless the controller has no belief filter and
-    no workspace box, a world-frame schedule, a classifier with a folded logistic table on
+    ``None`` (the Python path every tick) unless the controller has no workspace box, a
+    world-frame schedule, a classifier with a folded logistic table on
     raw efforts (:class:`~edgecut.medium.MediumClassifier` fitted or loaded), and either
     no force estimate in use or the compiled one of
     :func:`~edgecut.control.jacobian_force_estimate` on an arm that does not carry its
     weight.
     """
     fold = getattr(controller.classifier, "__dict__", {}).get("_fold_")
-    if controller.belief_filter is not None or controller._boxed or fold is None or fold[3]:
+    if controller._boxed or fold is None or fold[3]:
         return None
     if controller.schedule.frame != "world":
         return None

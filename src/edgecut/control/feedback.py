@@ -309,6 +309,9 @@ class UncertaintyFeedback:
         if self.force_limit is not None and out[5] > self.force_limit and self.abort_reason is None:
             return None
         self._last_stamp = state.stamp
+        if self.belief_filter is not None:  # the kernel stopped at the belief: filter, law
+            p = float(self.belief_filter.update(float(out[3])))
+            return self._finish(p, phase, state, nominal, out[:3].copy())
         self._bad_run = 0
         if self.law != "proportional":
             self._last_t = t
@@ -359,8 +362,15 @@ class UncertaintyFeedback:
             p = self.belief(effort, int(time_index), contact)
         except InvalidValueError as exc:
             return self._bad(state, f"classifier refused the input: {exc}")
+        return self._finish(p, phase, state, nominal, d)
+
+    def _finish(
+        self, p: float, phase: float, state: RobotState, nominal: np.ndarray, d: np.ndarray
+    ) -> tuple[np.ndarray, float]:
+        """From the belief ``p`` and the direction ``d`` on: the law, the limits, the events."""
         if not math.isfinite(p):
             return self._bad(state, "non-finite belief")
+        dx, dy, dz = d.tolist()
         self._bad_run = 0
         clamped = False
         if not 0.0 <= p <= 1.0:  # a broken classifier: a probability outside [0, 1]
@@ -384,8 +394,8 @@ class UncertaintyFeedback:
                 dt = min(max(since, 0.0), 0.1)
                 assert self.rate is not None
                 s_new = self._s + 2.0 * self.rate * dt * (p - self.setpoint)
-                self._s = min(max(s_new, -gain), gain)
-                offset = self._s * d
+                self._s = s = min(max(s_new, -gain), gain)
+                offset = np.array((s * dx, s * dy, s * dz))
         if self._boxed:
             target = np.asarray(nominal[:3], dtype=np.float64) + offset
             boxed = np.clip(target, self._low, self._high)
