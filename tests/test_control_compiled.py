@@ -25,12 +25,12 @@ START = ARM.fk(Q0)
 FORCE = jacobian_force_estimate(ARM)
 
 
-def _classifier() -> MediumClassifier:
+def _classifier(cls: type[MediumClassifier] = MediumClassifier) -> MediumClassifier:
     rng = np.random.default_rng(0)
     n = 480
     y = np.where(rng.random(n) < 0.5, "peel", "pulp")
     efforts = rng.normal(0.0, 1.0, (n, 7)) + (y == "peel")[:, None] * 0.8
-    return MediumClassifier().fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)
+    return cls().fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)
 
 
 CLF = _classifier()
@@ -178,6 +178,14 @@ def test_parts_the_kernel_does_not_know_keep_the_python_path() -> None:
         def proba_one(self, effort: object, time_index: object) -> float:
             return 0.5
 
+    class Tilted(RadialSchedule):
+        def direction(self, *args: object, **kwargs: object) -> np.ndarray:
+            return np.array([1.0, 0.0, 0.0])
+
+    class Tempered(MediumClassifier):
+        def proba_one(self, effort: object, time_index: object) -> float:
+            return 0.5 * super().proba_one(effort, time_index)  # type: ignore[arg-type]
+
     box = (START.position - 0.1, START.position + 0.1)
     weighty = jacobian_force_estimate(ARM, compiled=False)
     assert fast_path(UncertaintyFeedback(CLF, _paper())) is not None
@@ -186,5 +194,7 @@ def test_parts_the_kernel_does_not_know_keep_the_python_path() -> None:
         UncertaintyFeedback(CLF, _paper(), workspace=box),
         UncertaintyFeedback(CLF, SideNormalSchedule()),
         UncertaintyFeedback(CLF, _paper(), contact_gain=0.5, force_estimate=weighty),
+        UncertaintyFeedback(CLF, Tilted(START.position)),  # a direction of its own
+        UncertaintyFeedback(_classifier(Tempered), _paper()),  # a belief of its own
     ):
         assert fast_path(ctl) is None and ctl._fast is None

@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 from numba import njit
 
-from edgecut.control.schedules import RadialSchedule, _radial_direction
+from edgecut.control.schedules import GainSchedule, RadialSchedule, _radial_direction
+from edgecut.medium.classifier import MediumClassifier
 from edgecut.robot.compiled_force import tool_force
 
 __all__ = ["FastCorrection", "correction", "fast_path"]
@@ -233,8 +234,9 @@ def fast_path(controller: Any) -> FastCorrection | None:
     """The fast path of an :class:`~edgecut.control.UncertaintyFeedback`, or ``None``.
 
     ``None`` (the Python path every tick) unless the controller has no workspace box, a
-    world-frame schedule, a classifier with a folded logistic table on
-    raw efforts (:class:`~edgecut.medium.MediumClassifier` fitted or loaded), and either
+    world-frame schedule whose direction is the base class's or :class:`RadialSchedule`'s
+    (not a subclass's own), a :class:`~edgecut.medium.MediumClassifier` (fitted or loaded,
+    its ``proba_one`` not overridden) with a folded logistic table on raw efforts, and either
     no force estimate in use or the compiled one of
     :func:`~edgecut.control.jacobian_force_estimate` on an arm that does not carry its
     weight.
@@ -242,7 +244,15 @@ def fast_path(controller: Any) -> FastCorrection | None:
     fold = getattr(controller.classifier, "__dict__", {}).get("_fold_")
     if controller._boxed or fold is None or fold[3]:
         return None
-    if controller.schedule.frame != "world":
+    schedule, classifier = controller.schedule, controller.classifier
+    # The kernel computes what these two ``direction`` methods give; a subclass's own may not.
+    if isinstance(schedule, RadialSchedule):
+        known = type(schedule).direction is RadialSchedule.direction
+    else:
+        known = type(schedule).direction is GainSchedule.direction and not schedule.needs_pose
+    if schedule.frame != "world" or not known:
+        return None
+    if type(classifier).proba_one is not MediumClassifier.proba_one:
         return None
     uses_force = controller.force_limit is not None or controller.contact_gain > 0.0
     force_args = getattr(controller.force_estimate, "kernel_args", None)
