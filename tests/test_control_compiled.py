@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -48,54 +51,29 @@ def _paper() -> TwoPhaseSchedule:
     return TwoPhaseSchedule.paper([0.0, 1.0, 0.0])
 
 
-CONTROLLERS = {
-    "paper": lambda c: UncertaintyFeedback(CLF, _paper(), compiled=c),
-    "robust": lambda c: UncertaintyFeedback(
-        CLF,
-        _radial(),
-        contact_gain=0.5,
-        force_estimate=FORCE,
-        law="pi",
-        setpoint=0.4,
-        pi=GAINS,
-        compiled=c,
-    ),  # fmt: skip
-    "integral": lambda c: UncertaintyFeedback(
-        CLF,
-        _paper(),
-        law="integral",
-        rate=0.005,
-        setpoint=0.3,
-        force_estimate=FORCE,
-        force_limit=40.0,
-        compiled=c,
-    ),  # fmt: skip
-    "contact-paper": lambda c: UncertaintyFeedback(
-        CLF, _paper(), contact_gain=0.8, force_estimate=FORCE, setpoint=0.45, compiled=c
-    ),
-    "servo-contact": lambda c: UncertaintyFeedback(
-        CLF,
-        _paper(),
-        belief_filter=LogOddsFilter(0.2),
-        law="integral",
-        rate=0.005,
-        setpoint=0.3,
-        contact_gain=0.5,
-        force_estimate=FORCE,
-        compiled=c,
-    ),  # fmt: skip
-    "filtered-radial-pi": lambda c: UncertaintyFeedback(
-        CLF,
-        _radial(),
-        belief_filter=HMMFilter(),
-        contact_gain=0.5,
-        force_estimate=FORCE,
-        law="pi",
-        setpoint=0.4,
-        pi=GAINS,
-        compiled=c,
-    ),  # fmt: skip
+_PI = {"law": "pi", "setpoint": 0.4, "pi": GAINS}
+_CONTACT = {"contact_gain": 0.5, "force_estimate": FORCE}
+_SERVO = {"law": "integral", "rate": 0.005, "setpoint": 0.3}
+#: name: (schedule, belief filter, keyword arguments)
+SETTINGS: dict[str, tuple[Callable[[], Any], Callable[[], Any] | None, dict[str, Any]]] = {
+    "paper": (_paper, None, {}),
+    "robust": (_radial, None, {**_CONTACT, **_PI}),
+    "integral": (_paper, None, {**_SERVO, "force_estimate": FORCE, "force_limit": 40.0}),
+    "contact-paper": (_paper, None, {**_CONTACT, "contact_gain": 0.8, "setpoint": 0.45}),
+    "servo-contact": (_paper, lambda: LogOddsFilter(0.2), {**_SERVO, **_CONTACT}),
+    "filtered-radial-pi": (_radial, HMMFilter, {**_CONTACT, **_PI}),
 }
+
+
+def controller(name: str, compiled: bool | None) -> UncertaintyFeedback:
+    schedule, belief_filter, kwargs = SETTINGS[name]
+    return UncertaintyFeedback(
+        CLF,
+        schedule(),
+        belief_filter=None if belief_filter is None else belief_filter(),
+        compiled=compiled,
+        **kwargs,
+    )
 
 
 def _states(seed: int, n: int, scale: float) -> list[RobotState]:
@@ -123,7 +101,7 @@ def _run(ctl: UncertaintyFeedback, states: list[RobotState], nominal: np.ndarray
     return out
 
 
-@pytest.mark.parametrize("name", sorted(CONTROLLERS))
+@pytest.mark.parametrize("name", sorted(SETTINGS))
 @settings(max_examples=25, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), scale=st.sampled_from([0.5, 3.0, 30.0]))
 def test_the_compiled_tick_is_the_python_path_to_the_bit(
@@ -133,7 +111,7 @@ def test_the_compiled_tick_is_the_python_path_to_the_bit(
     rng = np.random.default_rng(seed + 1)
     nominal = np.tile(START.as_array(), (30, 1))
     nominal[:, :3] += rng.normal(0.0, 0.01, (30, 3))
-    fast, ref = CONTROLLERS[name](None), CONTROLLERS[name](False)
+    fast, ref = controller(name, None), controller(name, False)
     assert fast._fast is not None and ref._fast is None
     assert _run(fast, states, nominal) == _run(ref, states, nominal)
 
@@ -147,7 +125,7 @@ def test_faulty_ticks_take_the_python_path_and_record_the_same_events() -> None:
     bad[7] = bad[6]  # a stale stamp
     nominal = np.tile(START.as_array(), (12, 1))
     for name in ("robust", "integral", "servo-contact"):
-        fast, ref = CONTROLLERS[name](None), CONTROLLERS[name](False)
+        fast, ref = controller(name, None), controller(name, False)
         assert _run(fast, bad, nominal) == _run(ref, bad, nominal)
         assert fast.events == ref.events and fast.bad_ticks == ref.bad_ticks >= 2
 
@@ -165,7 +143,7 @@ def test_a_force_over_the_limit_aborts_as_the_python_path_does() -> None:
 
 
 def test_a_time_index_outside_the_trained_range_is_held_as_before() -> None:
-    fast, ref = CONTROLLERS["paper"](None), CONTROLLERS["paper"](False)
+    fast, ref = controller("paper", None), controller("paper", False)
     s = _states(5, 1, 1.0)[0]
     for ctl in (fast, ref):
         ctl.reset()
