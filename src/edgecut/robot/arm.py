@@ -41,7 +41,7 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypeGuard
 
 import mujoco
 import numpy as np
@@ -50,7 +50,7 @@ import numpy.typing as npt
 from edgecut._validation import check_in_range, check_positive
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.robot.base import Pose
-from edgecut.robot.compiled import ik_arguments, ik_chain, ik_steps, ik_steps_pose
+from edgecut.robot.compiled import ik_arguments, ik_chain, ik_steps, pose_target
 from edgecut.robot.kinematics import ArmKinematics, _readonly
 from edgecut.robot.urdf import (
     UrdfJointLimits,
@@ -101,7 +101,7 @@ class IKResult:
     iterations: int
 
 
-def _is_vector(a: object, n: int) -> bool:
+def _is_vector(a: object, n: int) -> TypeGuard[np.ndarray]:
     return type(a) is np.ndarray and a.dtype == np.float64 and a.shape == (n,)
 
 
@@ -406,13 +406,14 @@ class ArmModel(ArmKinematics):
             InvalidValueError: If ``q`` is not finite, ``target`` is not a pose, or ``dt``,
                 ``damping``, ``posture_gain`` or ``iterations`` is out of range.
         """
-        if self._compiled and _is_vector(target, 7) and _is_vector(q, self._n):
-            # The control loop's path: one compiled call checks and steps (see ik_steps_pose).
+        if (
+            self._compiled
+            and _is_vector(target, 7)
+            and _is_vector(q, self._n)
+            and pose_target(q, target, self._tquat)
+        ):  # the control loop's path: q and the pose checked in compiled code, then the step
             settings = self._ik_settings(dt, damping, posture_gain, iterations)
-            head, fixed = ik_arguments(self, *settings)
-            out = np.empty(self._n)
-            if ik_steps_pose(iterations, *head[:4], q, target, *head[4:], *fixed, self._tquat, out):  # type: ignore[call-arg]
-                return out
+            return self._compiled_steps(iterations, q, target[:3], self._tquat, *settings)
         tpos, tquat = self._check_target(target)
         qa = self._check_vector(q, "q")
         inv_limit, inv_dt, lam2, kpost = self._ik_settings(dt, damping, posture_gain, iterations)

@@ -21,7 +21,7 @@ from numba import njit
 from edgecut.robot.base import QUATERNION_NORM_TOLERANCE
 from edgecut.robot.mjlib import ADDRESS, ccall
 
-__all__ = ["ARM_FUNCTIONS", "forward", "ik_arguments", "ik_chain", "ik_steps", "ik_steps_pose"]
+__all__ = ["ARM_FUNCTIONS", "forward", "ik_arguments", "ik_chain", "ik_steps", "pose_target"]
 
 ARM_FUNCTIONS = np.array(
     [
@@ -392,44 +392,14 @@ def ik_chain(
 
 
 @njit(cache=True, nogil=True)
-def ik_steps_pose(
-    iterations: int,
-    fn: np.ndarray,
-    model: int,
-    data: int,
-    site_id: int,
-    q: np.ndarray,
-    target: np.ndarray,
-    inv_limit: np.ndarray,
-    inv_scale: float,
-    lam2: float,
-    kpost: float,
-    qpos: np.ndarray,
-    qadr: np.ndarray,
-    dadr: np.ndarray,
-    site_xpos: np.ndarray,
-    site_xmat: np.ndarray,
-    root: np.ndarray,
-    root_quat_inv: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    posture: np.ndarray,
-    jacp: np.ndarray,
-    jacr: np.ndarray,
-    jac: np.ndarray,
-    err: np.ndarray,
-    pose: np.ndarray,
-    work: np.ndarray,
-    tquat: np.ndarray,
-    out: np.ndarray,
-) -> bool:
-    """:func:`ik_steps` toward a (7,) pose array, checked as :func:`~edgecut.robot.base.pose_parts`.
+def pose_target(q: np.ndarray, target: np.ndarray, tquat: np.ndarray) -> bool:
+    """Check ``q`` and a (7,) pose array as :func:`~edgecut.robot.base.pose_parts` does.
 
-    ``False``, with nothing computed, when ``q`` is not finite or ``target`` is not a
-    finite pose whose quaternion's norm is within ``QUATERNION_NORM_TOLERANCE`` of 1: the
-    caller's full checks then name the fault. The quaternion is renormalised into
-    ``tquat`` (4) with the arithmetic of ``pose_parts``, so the step is the one the
-    Pose path takes, to the bit.
+    ``False`` when ``q`` is not finite or ``target`` is not a finite pose whose
+    quaternion's norm is within ``QUATERNION_NORM_TOLERANCE`` of 1 (the caller's full
+    checks then name the fault); else ``True`` with the quaternion renormalised into
+    ``tquat`` (4) by the arithmetic of ``pose_parts``, so that :func:`ik_steps` toward
+    (``target[:3]``, ``tquat``) is the step the Pose path takes, to the bit.
     """
     total = 0.0
     for v in q:
@@ -446,11 +416,6 @@ def ik_steps_pose(
     if abs(n - 1.0) > _QUAT_TOLERANCE:
         return False
     tquat[0], tquat[1], tquat[2], tquat[3] = w / n, x / n, y / n, z / n
-    ik_steps(
-        iterations, fn, model, data, site_id, q, target[0:3], tquat, inv_limit, inv_scale,
-        lam2, kpost, qpos, qadr, dadr, site_xpos, site_xmat, root, root_quat_inv, lower,
-        upper, posture, jacp, jacr, jac, err, pose, work, out,
-    )  # fmt: skip
     return True
 
 

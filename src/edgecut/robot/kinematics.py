@@ -238,7 +238,7 @@ class ArmKinematics:
             else np.vstack([self._root_rot_t, self._root_pos[None, :]])
         )
         self._kpose = np.zeros(19)
-        self._tquat = np.zeros(4)  # the target's quaternion, renormalised (ik_steps_pose)
+        self._tquat = np.zeros(4)  # the target quaternion, renormalised by pose_target
         self._kwork = np.zeros(11 * n + 96)
         self._no_limit = np.zeros(0)
 
