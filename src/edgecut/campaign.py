@@ -28,7 +28,6 @@ import hashlib
 import json
 import os
 import threading
-import time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,19 +35,21 @@ from typing import Any
 
 import numpy as np
 
+from edgecut._keeper import Keeper, TrialResult, read_stored
 from edgecut._progress import ProgressBar
 from edgecut.config import Scenario
 from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import EdgecutError, InvalidValueError
 from edgecut.executors import ExecutorError, open_executor
-from edgecut.seeding import segment_seed, trial_seed, trial_session
+from edgecut.seeding import fruit_rounds, segment_seed, trial_seed, trial_session
 from edgecut.sim import CuttingEnv
-from edgecut.store import StoreWriteError, TrialExistsError, TrialStore
-from edgecut.trial import Correction, Mode, TrialRecord, run_trial
+from edgecut.store import TrialExistsError, TrialStore
+from edgecut.trial import Correction, Mode, TrialRecord, as_remembering, run_trial
 
 __all__ = [
     "CampaignError",
     "TrialSpec",
+    "fruit_rounds",
     "run_campaign",
     "run_campaign_trial",
     "segment_seed",
@@ -232,7 +233,6 @@ class _Worker:
 
 
 _LOCAL = threading.local()
-_SYNC_INTERVAL = 1.0  # s between updates of a store's derived metadata (O(n) each)
 TrialWatcher = Callable[["TrialSpec", int, int, TrialRecord, "TrialStore | None"], None]
 _WATCHERS: list[TrialWatcher] = []
 
@@ -263,26 +263,46 @@ def _worker_for(spec: TrialSpec) -> _Worker:
     return worker
 
 
-@dataclass(frozen=True)
-class _Result:
-    index: int
-    record: TrialRecord | None
-    error: str | None
-
-
-def run_campaign_trial(spec: TrialSpec, index: int) -> TrialRecord:
+def run_campaign_trial(
+    spec: TrialSpec, index: int, memory: dict[str, Any] | None = None
+) -> TrialRecord:
     """Run trial ``index`` of a campaign, as a worker of :func:`run_campaign` would.
 
     Args:
         spec: The campaign.
         index: The trial index; its seed is ``trial_seed(spec.campaign_seed, index)``, or
             in a fruit session :func:`trial_session`'s.
+        memory: For a controller that remembers the fruit
+            (:class:`~edgecut.trial.Remembering`) in a fruit session, the memory the
+            fruit's segment before this one left (its record's ``memory``); ``None`` for a
+            fruit's first segment, and for every other controller.
 
     Returns:
         The trial's record, identical to the one a campaign stores.
+
+    Raises:
+        InvalidValueError: If ``memory`` is given for a fruit's first segment, or missing
+            for a later segment of a remembering controller.
     """
     worker = _worker_for(spec)
-    seed, segment = trial_session(spec.campaign_seed, _per_fruit(spec), index)
+    per_fruit = _per_fruit(spec)
+    seed, segment = trial_session(spec.campaign_seed, per_fruit, index)
+    remembering = as_remembering(worker.controller) if per_fruit > 1 else None
+    if remembering is not None:
+        assert segment is not None
+        if segment[1] == 0:
+            if memory is not None:
+                raise InvalidValueError(
+                    f"trial {index} is its fruit's first segment: it starts with no memory; got one"
+                )
+            remembering.begin_fruit()
+        else:
+            if memory is None:
+                raise InvalidValueError(
+                    f"trial {index} is segment {segment[1]} of its fruit: it needs the memory "
+                    f"trial {index - 1} left; got None"
+                )
+            remembering.load_memory(dict(memory))
     record = run_trial(
         worker.env,
         worker.dmp,
@@ -296,7 +316,10 @@ def run_campaign_trial(spec: TrialSpec, index: int) -> TrialRecord:
         segment=segment,
     )
     if segment is not None:
-        record.fruit_index = int(index) // _per_fruit(spec)
+        record.fruit_index = int(index) // per_fruit
+    if remembering is not None:
+        remembering.end_segment(record.outcome)
+        record.memory = remembering.memory_state()
     return record
 
 
@@ -304,12 +327,19 @@ def _per_fruit(spec: TrialSpec) -> int:
     return int(spec.scenario.fruit.segments_per_fruit)
 
 
-def _run_indexed(spec: TrialSpec, index: int) -> _Result:
+def _run_indexed(spec: TrialSpec, index: int, *memory: dict[str, Any] | None) -> TrialResult:
     try:
-        return _Result(index, run_campaign_trial(spec, index), None)
+        return TrialResult(index, run_campaign_trial(spec, index, *memory), None)
     except EdgecutError as exc:  # a diverged trial must not stop the others
         seed, _ = trial_session(spec.campaign_seed, _per_fruit(spec), index)
-        return _Result(index, None, f"seed {seed}: {type(exc).__name__}: {exc}")
+        return TrialResult(index, None, f"seed {seed}: {type(exc).__name__}: {exc}")
+
+
+def _remembers(spec: TrialSpec) -> bool:
+    """Whether the campaign's controller carries a memory from segment to segment."""
+    if _per_fruit(spec) == 1 or spec.controller_factory is None:
+        return False
+    return as_remembering(spec.controller_factory()) is not None
 
 
 # --------------------------------------------------------------------------------------
@@ -387,20 +417,26 @@ def run_campaign(
         todo = [i for i in range(n_trials) if i not in done_set]
         if ts is not None:
             ts.remove_temporary_files()
-        keeper = _Keeper(ts, n_trials, len(done), keep=collect or ts is None)
-        with (
-            ProgressBar(progress, n_trials, len(done)) as bar,
-            contextlib.closing(executor.run(_run_indexed, spec, todo)) as finished,
-        ):
-            try:
-                for res in finished:
-                    keeper.take(res)
-                    bar.advance(res.record)
-                    for watcher in tuple(_WATCHERS):
-                        if res.record is not None:
-                            watcher(spec, res.index, n_trials, res.record, ts)
-            except ExecutorError as exc:
-                raise keeper.stopped(exc) from None
+        keeper = Keeper(ts, n_trials, len(done), keep=collect or ts is None)
+        per_fruit = _per_fruit(spec)
+        remembers = _remembers(spec)
+        with ProgressBar(progress, n_trials, len(done)) as bar:
+            for batch in fruit_rounds(todo, per_fruit) if remembers else [todo]:
+                memories = None
+                if remembers:  # each segment starts from the memory the one before left
+                    memories, batch = keeper.memories(batch, per_fruit)
+                with contextlib.closing(
+                    executor.run(_run_indexed, spec, batch, memories)
+                ) as finished:
+                    try:
+                        for res in finished:
+                            keeper.take(res)
+                            bar.advance(res.record)
+                            for watcher in tuple(_WATCHERS):
+                                if res.record is not None:
+                                    watcher(spec, res.index, n_trials, res.record, ts)
+                    except ExecutorError as exc:
+                        raise CampaignError(keeper.stopped(exc), keeper.failures) from None
         keeper.sync()
     failures = keeper.failures
     if failures:
@@ -411,7 +447,7 @@ def run_campaign(
     if not collect:
         return []
     results = keeper.results
-    return [results[i] if i in results else _read(ts, i) for i in range(n_trials)]
+    return [results[i] if i in results else read_stored(ts, i) for i in range(n_trials)]
 
 
 def _open_store(
@@ -424,69 +460,3 @@ def _open_store(
     return TrialStore(
         Path(store), config_hash=spec.scenario.config_hash(), campaign=spec.description()
     )
-
-
-class _Keeper:
-    """Stores each finished trial at once; says, if the campaign stops, what is stored."""
-
-    def __init__(self, store: TrialStore | None, n_trials: int, stored: int, keep: bool) -> None:
-        self.store, self.n_trials, self.stored, self.keep = store, n_trials, stored, keep
-        self.results: dict[int, TrialRecord] = {}
-        self.failures: dict[int, str] = {}
-        self.last_sync = time.monotonic()
-
-    def take(self, res: _Result) -> None:
-        if res.record is None:
-            self.failures[res.index] = str(res.error)
-            return
-        if self.store is not None:  # the trial's file now, the derived metadata now and then
-            self._writing(self.store.write, res.index, res.record, sync=False)
-            self.stored += 1
-            if time.monotonic() - self.last_sync >= _SYNC_INTERVAL:
-                self.sync()
-        if self.keep:
-            self.results[res.index] = res.record
-
-    def sync(self) -> None:
-        if self.store is not None:
-            self._writing(self.store.sync)
-            self.last_sync = time.monotonic()
-
-    def _writing(self, write: Callable[..., Any], *args: Any, **kwargs: Any) -> None:
-        try:
-            write(*args, **kwargs)
-        except OSError as exc:  # StoreWriteError, or an OSError from below it
-            assert self.store is not None
-            if isinstance(exc, StoreWriteError) or not exc.filename:
-                what = str(exc)
-            else:
-                what = f"cannot write {str(exc.filename)!r}: [Errno {exc.errno}] {exc.strerror}"
-            error = StoreWriteError(f"{what}; {self.where()}")
-            error.errno = exc.errno  # ENOSPC stays ENOSPC (a filename would change the text)
-            raise error from None
-
-    def where(self) -> str:
-        """How many trials are stored, and how to run the others."""
-        if self.store is None:
-            return "no store was given, so the trials that finished are lost"
-        if self.stored == self.n_trials:  # only the derived metadata is behind
-            return (
-                f"all {self.n_trials} trials are stored in {str(self.store.root)!r}; run the "
-                "campaign again with resume=True to write its metadata"
-            )
-        return (
-            f"{self.stored} of {self.n_trials} trials are stored in {str(self.store.root)!r}; "
-            f"run the campaign again with resume=True to run the other "
-            f"{self.n_trials - self.stored}"
-        )
-
-    def stopped(self, exc: ExecutorError) -> CampaignError:
-        if self.store is not None:
-            with contextlib.suppress(OSError):  # the trials' own files are stored already
-                self.store.sync()
-        return CampaignError(f"the campaign stopped: {exc}; {self.where()}", self.failures)
-
-
-def _read(store: TrialStore | None, index: int) -> TrialRecord:
-    assert store is not None
-    return store.read(index)

@@ -2,8 +2,9 @@
 
 :func:`open_executor` checks the choice and, for Dask, connects at once, so that a wrong
 address fails before anything is run or stored. :meth:`Executor.run` yields
-``fn(spec, index)`` for every index as each finishes, in any order; only ``spec`` and the
-index travel to a worker. The executors know nothing of trials or stores.
+``fn(spec, index)`` (or ``fn(spec, index, extra[index])``) for every index as each
+finishes, in any order; only ``spec``, the index and its extra travel to a worker. The
+executors know nothing of trials or stores.
 
 Faults: a trial's own exception comes back as it was raised. Anything else that stops the
 executor (the Dask scheduler gone, every worker that ran a task dead, a local worker
@@ -20,7 +21,7 @@ from __future__ import annotations
 import contextlib
 import socket
 import uuid
-from collections.abc import Callable, Generator, Sequence
+from collections.abc import Callable, Generator, Mapping, Sequence
 from types import TracebackType
 from typing import Any, TypeVar
 
@@ -52,15 +53,26 @@ class Executor:
     where = "this process"
 
     def run(
-        self, fn: Callable[[Any, int], R], spec: Any, todo: Sequence[int]
+        self,
+        fn: Callable[..., R],
+        spec: Any,
+        todo: Sequence[int],
+        extra: Mapping[int, Any] | None = None,
     ) -> Generator[R, None, None]:
         """Yield ``fn(spec, i)`` for every ``i`` of ``todo`` as each finishes.
+
+        Args:
+            fn: A module-level function (it travels to the workers by reference).
+            spec: Its first argument, the same for every task.
+            todo: The indices, one task each.
+            extra: Per index, a third argument (``fn(spec, i, extra[i])``): what one task
+                needs that the others do not (a fruit session's memory); ``None`` for none.
 
         Raises:
             ExecutorError: If the executor stops before every task has finished.
         """
         for index in todo:
-            yield fn(spec, index)
+            yield fn(spec, index, *_extra(extra, index))
 
     def close(self) -> None:
         """Release what :func:`open_executor` opened (a Dask client it connected)."""
@@ -77,6 +89,10 @@ class Executor:
         self.close()
 
 
+def _extra(extra: Mapping[int, Any] | None, index: int) -> tuple[Any, ...]:
+    return () if extra is None else (extra[index],)
+
+
 class _LocalPool(Executor):
     """joblib's reusable ``loky`` pool of ``workers`` processes."""
 
@@ -85,10 +101,14 @@ class _LocalPool(Executor):
         self.where = f"the pool of {workers} local worker processes"
 
     def run(
-        self, fn: Callable[[Any, int], R], spec: Any, todo: Sequence[int]
+        self,
+        fn: Callable[..., R],
+        spec: Any,
+        todo: Sequence[int],
+        extra: Mapping[int, Any] | None = None,
     ) -> Generator[R, None, None]:
         if len(todo) <= 1:
-            yield from super().run(fn, spec, todo)
+            yield from super().run(fn, spec, todo, extra)
             return
         from joblib import Parallel, delayed
         from joblib.externals.loky.process_executor import TerminatedWorkerError
@@ -101,7 +121,7 @@ class _LocalPool(Executor):
             batch_size=1,
         )
         try:
-            yield from parallel(delayed(fn)(spec, i) for i in todo)
+            yield from parallel(delayed(fn)(spec, i, *_extra(extra, i)) for i in todo)
         except TerminatedWorkerError:
             raise ExecutorError(
                 f"a process of {self.where} died (killed, or out of memory) while running a task"
@@ -123,7 +143,11 @@ class _DaskCluster(Executor):
                 self.client.close()
 
     def run(
-        self, fn: Callable[[Any, int], R], spec: Any, todo: Sequence[int]
+        self,
+        fn: Callable[..., R],
+        spec: Any,
+        todo: Sequence[int],
+        extra: Mapping[int, Any] | None = None,
     ) -> Generator[R, None, None]:
         if not todo:
             return
@@ -136,7 +160,14 @@ class _DaskCluster(Executor):
                 spec_future = client.scatter(spec, broadcast=True, hash=False)
                 run = uuid.uuid4().hex[:8]
                 futures = [
-                    client.submit(fn, spec_future, i, pure=False, key=f"edgecut-trial-{i}-{run}")
+                    client.submit(
+                        fn,
+                        spec_future,
+                        i,
+                        *_extra(extra, i),
+                        pure=False,
+                        key=f"edgecut-trial-{i}-{run}",
+                    )
                     for i in todo
                 ]
                 finished = as_completed(futures)

@@ -1,4 +1,4 @@
-"""Seeds of trials: a campaign's per-trial seeds, and a fruit session's fruit and segments.
+"""Seeds of trials: per-trial seeds, a fruit session's fruit and segments, and their order.
 
 Every trial of a campaign depends only on the campaign seed and its index
 (:func:`trial_seed`), never on the number of workers or the order trials finish in. In a
@@ -8,11 +8,13 @@ its segments (:func:`trial_session`).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 
 from edgecut.exceptions import InvalidValueError
 
-__all__ = ["segment_seed", "trial_seed", "trial_session"]
+__all__ = ["fruit_rounds", "segment_seed", "trial_seed", "trial_session"]
 
 
 def trial_seed(campaign_seed: int, index: int) -> int:
@@ -66,3 +68,23 @@ def trial_session(
     fruit, k = divmod(int(index), int(per_fruit))
     fruit_seed = trial_seed(campaign_seed, fruit)
     return segment_seed(fruit_seed, k), (fruit_seed, k)
+
+
+def fruit_rounds(todo: Sequence[int], per_fruit: int) -> list[list[int]]:
+    """The order a remembering controller's trials run in: rounds of one segment per fruit.
+
+    Round ``r`` holds, for every fruit with ``r + 1`` or more segments left in ``todo``,
+    its ``r``-th: a segment runs only after the fruit's segment before it (whose memory it
+    starts from) has finished, and the fruits run side by side. The result depends on
+    ``todo`` alone, never on the number of workers.
+
+    Args:
+        todo: The trial indices still to run (trial ``i`` is segment ``i % per_fruit`` of
+            fruit ``i // per_fruit``).
+        per_fruit: Segments per fruit (>= 1).
+    """
+    by_fruit: dict[int, list[int]] = {}
+    for i in sorted(int(i) for i in todo):
+        by_fruit.setdefault(i // per_fruit, []).append(i)
+    depth = max((len(v) for v in by_fruit.values()), default=0)
+    return [[v[r] for v in by_fruit.values() if len(v) > r] for r in range(depth)]

@@ -118,6 +118,8 @@ def trial_meta(index: int, record: TrialRecord) -> dict[str, Any]:
         value = getattr(record, name)
         if value is not None:
             meta[name] = int(value)
+    if record.memory is not None:  # a remembering controller's, after this segment
+        meta["memory"] = jsonable(dict(record.memory))
     return meta
 
 
@@ -248,6 +250,8 @@ def decode(table: pa.Table, path: Path) -> TrialRecord:
     for name in _SESSION_FIELDS:
         if name in meta:
             setattr(record, name, int(meta[name]))
+    if "memory" in meta:
+        record.memory = dict(meta["memory"])
     try:
         check_record(record, "the trial")
     except ShapeError as exc:
@@ -343,6 +347,8 @@ def _check_trial_meta(meta: dict[str, Any], path: Path) -> None:
     for name in _SESSION_FIELDS:
         if name in meta and not (_is_int(meta[name]) and meta[name] >= 0):
             raise bad(name, "a non-negative int")
+    if "memory" in meta and not isinstance(meta["memory"], dict):
+        raise bad("memory", "a JSON object")
     for name in _STRING_FIELDS:
         if not isinstance(meta.get(name), str):
             raise bad(name, "a string")

@@ -35,6 +35,7 @@ controller, and its optional capabilities, resolved once per trial), ``record``
 capabilities are :mod:`edgecut.robot.capabilities`'.
 """
 
+from edgecut.trial.controller import Remembering, as_remembering
 from edgecut.trial.loop import (
     N_SNAPSHOTS,
     Correction,
@@ -53,8 +54,10 @@ __all__ = [
     "Decision",
     "Mode",
     "MotionPrimitive",
+    "Remembering",
     "TrialRecord",
     "TrialSteps",
+    "as_remembering",
     "label_of",
     "run_trial",
     "trial_steps",

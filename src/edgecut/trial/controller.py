@@ -29,8 +29,10 @@ __all__ = [
     "Correction",
     "Entering",
     "Recording",
+    "Remembering",
     "Reversing",
     "as_correction",
+    "as_remembering",
     "controller_capabilities",
 ]
 
@@ -40,7 +42,9 @@ class Correction(Protocol):
 
     Its optional capabilities: :class:`Reversing` (``path_rate``) with :class:`Advancing`
     (``advance``), :class:`Entering` (``entry_offset``), :class:`Aborting`
-    (``abort_reason``) and :class:`Recording` (``events``).
+    (``abort_reason``), :class:`Recording` (``events``) and, across the segments of a
+    fruit, :class:`Remembering` (``begin_fruit``, ``end_segment``, ``memory_state``,
+    ``load_memory``).
     """
 
     def reset(self) -> None:
@@ -107,6 +111,69 @@ class Recording(Protocol):
     def events(self) -> list[dict[str, Any]]:
         """This trial's events."""
         ...
+
+
+class Remembering(Protocol):
+    """A controller that carries what one segment taught it to the fruit's next segment.
+
+    In a fruit session (``[fruit] segments_per_fruit`` K > 1) the segments of one fruit
+    are cut in turn. :func:`edgecut.campaign.run_campaign` then runs a remembering
+    controller's segments in order, fruit by fruit in parallel, and around each trial
+    (``reset`` still starts each trial; it must keep the memory):
+
+    * ``begin_fruit()`` before a fruit's first segment: forget the last fruit;
+    * ``load_memory(state)`` before any other segment: ``state`` is what
+      ``memory_state()`` returned after the segment before it, read back from the store
+      when a campaign resumes mid-fruit;
+    * ``end_segment(outcome)`` after each segment, with its outcome (what a person reports
+      on a real arm: ``"success"``, ``"stuck_in_peel"``, ``"segment_torn"``, ``"aborted"``
+      or ``"unknown"``), never the simulator's ground truth; what the arm sensed the
+      controller saw in its ``correct`` calls;
+    * ``memory_state()``: a JSON object, stored with the segment's trial.
+    """
+
+    def begin_fruit(self) -> None:
+        """Forget the last fruit: a new one is on the board."""
+        ...
+
+    def end_segment(self, outcome: str) -> None:
+        """Fold the segment just cut, and the outcome reported for it, into the memory."""
+        ...
+
+    def memory_state(self) -> dict[str, Any]:
+        """The memory as a JSON object (finite numbers, strings, lists, objects)."""
+        ...
+
+    def load_memory(self, state: dict[str, Any]) -> None:
+        """Take up the memory ``memory_state()`` gave (a resumed fruit session)."""
+        ...
+
+
+_REMEMBERING = ("begin_fruit", "end_segment", "memory_state", "load_memory")
+
+
+def as_remembering(controller: object | None) -> Remembering | None:
+    """``controller`` as a :class:`Remembering`, or ``None`` if it has none of its methods.
+
+    Raises:
+        InvalidValueError: If it has some of the four methods but not all, or one is not
+            callable: a half memory would be silently dropped.
+    """
+    if controller is None:
+        return None
+    present = [n for n in _REMEMBERING if hasattr(controller, n)]
+    if not present:
+        return None
+    missing = [n for n in _REMEMBERING if n not in present]
+    if missing:
+        raise InvalidValueError(
+            f"controller {type(controller).__name__} has {', '.join(present)} but not "
+            f"{', '.join(missing)}: a controller with memory needs all of "
+            f"{', '.join(_REMEMBERING)}"
+        )
+    for n in _REMEMBERING:
+        bound_method(controller, "controller", n, required=True)
+    return cast(Remembering, controller)
 
 
 @dataclass(frozen=True, eq=False)

@@ -50,6 +50,10 @@ class TrialRecord:
             (0 first); ``None`` otherwise.
         fruit_seed: In a fruit session, the seed the fruit was drawn from (``seed`` seeds
             the segment's own draws); ``None`` otherwise.
+        memory: In a fruit session with a controller that remembers the fruit
+            (:class:`~edgecut.trial.controller.Remembering`), its memory after this
+            segment (a JSON object): what the fruit's next segment starts from, and what a
+            resumed campaign reads back; ``None`` otherwise.
     """
 
     seed: int
@@ -77,6 +81,7 @@ class TrialRecord:
     fruit_index: int | None = None
     segment_index: int | None = None
     fruit_seed: int | None = None
+    memory: dict[str, Any] | None = None
 
     @property
     def success(self) -> bool:
