@@ -19,6 +19,7 @@ import numpy as np
 from edgecut.config import Scenario
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.memory import FruitMemory, MemoryGains
 from edgecut.control.pi import PIGains
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
@@ -73,6 +74,9 @@ class ControllerSpec:
             direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
             0 leaves it off.
         pi: The gains of ``law="pi"``.
+        memory: The settings of a memory across the segments of a fruit
+            (:class:`~edgecut.control.memory.FruitMemory` around the law); ``None`` for
+            none.
     """
 
     name: str
@@ -86,6 +90,7 @@ class ControllerSpec:
     recovery: bool = False
     contact_gain: float = 0.0
     pi: PIGains | None = None
+    memory: MemoryGains | None = None
 
 
 ROBUST = ControllerSpec(
@@ -145,6 +150,15 @@ _ROBUST_ABLATION = (
         pi=dataclasses.replace(ROBUST.pi, end_cap=0.01),
     ),
 )
+
+MEMORY = dataclasses.replace(
+    ROBUST,
+    name="memory",
+    description="robust steered by a fruit-level belief about the boundary, learnt from the "
+    "fruit's earlier segments' corrections and outcomes (docs/control.md)",
+    memory=MemoryGains(),
+)
+"""The controller with memory: ``robust`` within a segment, a fruit's belief between them."""
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     c.name: c
@@ -239,6 +253,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             recovery=True,
         ),
         ROBUST,
+        MEMORY,
         ControllerSpec(
             "paper-continuous-contact",
             "the paper's law at every tick on the contact-aware belief",
@@ -299,7 +314,7 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery:
+) -> UncertaintyFeedback | PathRecovery | FruitMemory:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -379,6 +394,8 @@ def make_controller(
     )
     if spec.recovery:
         return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
+    if spec.memory is not None:
+        return FruitMemory(ctl, spec.memory, name=spec.name)
     return ctl
 
 

@@ -1,0 +1,218 @@
+"""The controller with memory (edgecut.control.memory) and its boundary belief."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from edgecut.control import PIGains, RadialSchedule, UncertaintyFeedback, controller_spec
+from edgecut.control.boundary_belief import BoundaryBelief, basis, fit_profile
+from edgecut.control.memory import FruitMemory, MemoryGains
+from edgecut.exceptions import InvalidValueError, ShapeError
+from edgecut.medium import MediumClassifier
+from edgecut.robot import RobotState, pr2_right_arm
+from edgecut.trial import as_remembering
+
+ARM = pr2_right_arm()
+Q0 = np.array(ARM.posture)
+START = ARM.fk(Q0)
+
+
+def _classifier() -> MediumClassifier:
+    rng = np.random.default_rng(0)
+    y = np.where(rng.random(480) < 0.5, "peel", "pulp")
+    efforts = rng.normal(0.0, 1.0, (480, 7)) + (y == "peel")[:, None] * 0.8
+    return MediumClassifier().fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)
+
+
+CLF = _classifier()
+GAINS = PIGains(
+    back_gain=0.004, approach_gain=0.006, back_rate=0.02, approach_rate=0.01,
+    entry_bias=0.002, entry_phase=0.1,
+)  # fmt: skip
+
+
+def robust_like() -> UncertaintyFeedback:
+    schedule = RadialSchedule(START.position + [0.0, 0.06, -0.02], tool_point=[0.06, 0.0, -0.008])
+    return UncertaintyFeedback(CLF, schedule, law="pi", setpoint=0.4, pi=GAINS)
+
+
+def states(seed: int, n: int = 24) -> list[RobotState]:
+    rng = np.random.default_rng(seed)
+    return [
+        RobotState(
+            t=0.2 * i,
+            q=Q0,
+            dq=np.zeros(7),
+            effort=rng.normal(0.0, 1.5, 7),
+            tool_pose=START,
+            stamp=i,
+        )  # fmt: skip
+        for i in range(n)
+    ]
+
+
+def run(ctl: object, seed: int) -> list[bytes]:
+    nominal = START.as_array()
+    ctl.reset()  # type: ignore[attr-defined]
+    out = []
+    entry = ctl.entry_offset(states(seed)[0], nominal)  # type: ignore[attr-defined]
+    out.append(b"" if entry is None else entry.tobytes())
+    for i, s in enumerate(states(seed)):
+        offset, p = ctl.correct(i, i / 24, s, nominal)  # type: ignore[attr-defined]
+        assert np.all(np.isfinite(offset))
+        out.append(offset.tobytes())
+    return out
+
+
+# ----------------------------------------------------------------- the belief
+
+
+def test_fit_profile_recovers_a_profile_and_refuses_what_it_cannot_fit() -> None:
+    phase = np.linspace(0.0, 1.0, 24)
+    w = np.array([0.003, -0.001, 0.0005])
+    got = fit_profile(phase, basis(phase, 3) @ w, 3, ridge=1e-9)
+    assert got is not None and np.allclose(got, w, atol=1e-9)
+    assert fit_profile([0.5], [0.001], 2) is None
+    assert fit_profile([0.5, np.nan], [0.001, 0.002], 2) is None
+    with pytest.raises(ShapeError, match="phase and offset must be"):
+        fit_profile([0.1, 0.2], [0.1], 2)
+
+
+@settings(max_examples=40, deadline=None)
+@given(
+    st.lists(st.tuples(st.floats(-0.01, 0.01), st.floats(-0.01, 0.01)), min_size=1, max_size=6),
+    st.randoms(use_true_random=False),
+)
+def test_the_belief_does_not_depend_on_the_order_of_the_segments(
+    segments: list[tuple[float, float]], rnd: object
+) -> None:
+    a, b = (
+        BoundaryBelief([0.004, 0.003], [0.002, 0.002]),
+        BoundaryBelief([0.004, 0.003], [0.002, 0.002]),
+    )
+    shuffled = list(segments)
+    rnd.shuffle(shuffled)  # type: ignore[attr-defined]
+    for w in segments:
+        a.add(w)
+    for w in shuffled:
+        b.add(w)
+    (ma, ca), (mb, cb) = a.posterior(), b.posterior()
+    assert np.allclose(ma, mb, atol=1e-15) and np.allclose(ca, cb)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.floats(-0.008, 0.008), st.integers(1, 8))
+def test_the_belief_narrows_and_moves_toward_what_the_segments_showed(
+    offset: float, n: int
+) -> None:
+    belief = BoundaryBelief([0.004], [0.002])
+    _, std0 = belief.predict([0.5])
+    for _ in range(n):
+        belief.add([offset])
+    mean, std = belief.predict([0.5])
+    # The conjugate mean: n / (n + s²/σ0²) of the way from the prior mean to the data.
+    assert mean[0] == pytest.approx(offset * n / (n + 0.25), abs=1e-12)
+    assert std[0] < std0[0]
+    assert std[0] >= 0.002 * (1.0 - 1e-12)  # never below a segment's own spread
+
+
+def test_the_belief_round_trips_and_refuses_a_bad_state() -> None:
+    belief = BoundaryBelief([0.004, 0.003], [0.002, 0.002])
+    belief.add([0.001, -0.002])
+    other = BoundaryBelief([0.004, 0.003], [0.002, 0.002])
+    other.load(json.loads(json.dumps(belief.to_dict())))
+    assert np.array_equal(other.posterior()[0], belief.posterior()[0])
+    with pytest.raises(InvalidValueError, match="n_segments and sum_measured"):
+        other.load({"n_segments": 1})
+    with pytest.raises(InvalidValueError, match="n_segments must be an int >= 0"):
+        other.load({"n_segments": -1, "sum_measured": [0.0, 0.0]})
+    with pytest.raises(InvalidValueError, match="sum_measured must be 2 finite numbers"):
+        other.load({"n_segments": 1, "sum_measured": [0.0, float("nan")]})
+    with pytest.raises(ShapeError, match="measured must have shape"):
+        belief.add([0.0])
+    with pytest.raises(InvalidValueError, match="prior_std must be finite and > 0"):
+        BoundaryBelief([0.0], [0.001])
+
+
+# ----------------------------------------------------------------- the controller
+
+
+def test_a_fruits_first_segment_is_the_wrapped_law_to_the_bit() -> None:
+    memory = FruitMemory(robust_like())
+    memory.begin_fruit()
+    assert run(memory, 3) == run(robust_like(), 3)
+
+
+def test_the_next_segment_starts_where_the_last_one_found_the_boundary() -> None:
+    memory = FruitMemory(robust_like(), MemoryGains(n_coef=1, caution=0.0))
+    memory.begin_fruit()
+    first = run(memory, 3)
+    memory.end_segment("success")
+    assert memory.belief.n_segments == 1
+    second = run(memory, 3)  # the same efforts: only the feedforward differs
+    assert second != first
+    d = memory.inner.direction(0.5, states(3)[0], START.as_array())
+    shift = [
+        float((np.frombuffer(b, dtype=np.float64) - np.frombuffer(a, dtype=np.float64)) @ d)
+        for a, b in zip(first[1:], second[1:], strict=True)
+    ]
+    mean, _ = memory.belief.posterior()
+    # Where nothing is clamped, every correction moved by the planned offset.
+    assert np.median(shift) == pytest.approx(mean[0], abs=1e-9)
+
+
+def test_outcomes_move_the_margin_within_its_bounds() -> None:
+    memory = FruitMemory(robust_like(), MemoryGains(stuck_step=0.001, max_margin=0.0015))
+    memory.begin_fruit()
+    memory.end_segment("stuck_in_peel")
+    assert memory.margin == pytest.approx(0.001)
+    memory.end_segment("stuck_in_peel")
+    assert memory.margin == pytest.approx(0.0015)
+    memory.end_segment("segment_torn")
+    assert memory.margin == pytest.approx(0.0005)
+    memory.end_segment("unknown")
+    assert memory.margin == pytest.approx(0.0005)
+    with pytest.raises(InvalidValueError, match="outcome must be one of"):
+        memory.end_segment("burnt")
+
+
+def test_the_memory_resumes_to_the_bit_and_refuses_a_bad_state() -> None:
+    a = FruitMemory(robust_like())
+    a.begin_fruit()
+    run(a, 1)
+    a.end_segment("stuck_in_peel")
+    b = FruitMemory(robust_like())
+    b.load_memory(json.loads(json.dumps(a.memory_state())))
+    assert run(a, 2) == run(b, 2)
+    with pytest.raises(InvalidValueError, match="object with belief and margin"):
+        b.load_memory({"margin": 0.0})
+    with pytest.raises(InvalidValueError, match="memory margin must be a number"):
+        b.load_memory({"belief": a.belief.to_dict(), "margin": "wide"})
+    with pytest.raises(InvalidValueError, match="memory margin"):
+        b.load_memory({"belief": a.belief.to_dict(), "margin": 1.0})
+
+
+def test_memory_gains_refuse_bad_values() -> None:
+    with pytest.raises(InvalidValueError, match="n_coef"):
+        MemoryGains(n_coef=0)
+    with pytest.raises(InvalidValueError, match="n_coef must be an int"):
+        MemoryGains(n_coef=1.5)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="prior_std"):
+        MemoryGains(prior_std=0.0)
+    with pytest.raises(InvalidValueError, match="caution"):
+        MemoryGains(caution=-1.0)
+    with pytest.raises(InvalidValueError, match="inner must be an UncertaintyFeedback"):
+        FruitMemory(object())  # type: ignore[arg-type]
+
+
+def test_memory_is_registered_and_remembers() -> None:
+    spec = controller_spec("memory")
+    robust = controller_spec("robust")
+    assert spec.memory is not None and spec.pi == robust.pi and spec.law == robust.law
+    assert as_remembering(FruitMemory(robust_like())) is not None
+    assert as_remembering(robust_like()) is None
