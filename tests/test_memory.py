@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from typing import Any
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from hypothesis import strategies as st
 
 from edgecut.control import PIGains, RadialSchedule, UncertaintyFeedback, controller_spec
 from edgecut.control.boundary_belief import BoundaryBelief, basis, fit_profile
+from edgecut.control.contact_estimator import ContactEstimator, EstimatorGains
 from edgecut.control.memory import FruitMemory, MemoryGains
 from edgecut.exceptions import InvalidValueError, ShapeError
 from edgecut.medium import MediumClassifier
@@ -216,3 +218,70 @@ def test_memory_is_registered_and_remembers() -> None:
     assert spec.memory is not None and spec.pi == robust.pi and spec.law == robust.law
     assert as_remembering(FruitMemory(robust_like())) is not None
     assert as_remembering(robust_like()) is None
+
+
+# ----------------------------------------------------------------- the RoboNinja-style peer
+
+
+def _pushing(push_from: int, magnitude: float) -> Any:
+    """A force estimate pushing the blade back along the normal from tick ``push_from`` on."""
+    schedule = RadialSchedule(START.position + [0.0, 0.06, -0.02], tool_point=[0.06, 0.0, -0.008])
+    d = schedule.direction(0.0, None, START.as_array())
+
+    def force(state: RobotState) -> np.ndarray:
+        return d * (magnitude if state.stamp >= push_from else 0.0)
+
+    return schedule, force
+
+
+def _drive(ctl: ContactEstimator, n: int = 40) -> list[np.ndarray]:
+    ctl.reset()
+    ctl.entry_offset(states(0, 1)[0], START.as_array())
+    return [ctl.correct(i, i / n, s, START.as_array())[0] for i, s in enumerate(states(0, n))]
+
+
+def test_the_estimator_backs_off_at_a_contact_and_remembers_it() -> None:
+    schedule, force = _pushing(10, 5.0)
+    ctl = ContactEstimator(schedule, force, EstimatorGains(tolerance=0.002, tolerance_step=0.001))
+    ctl.begin_fruit()
+    out = _drive(ctl)
+    assert all(np.all(np.isfinite(o)) for o in out)
+    assert [e["what"] for e in ctl.events] == ["contact"]  # one onset, however long it lasts
+    assert ctl.tolerance == pytest.approx(0.003)
+    ctl.end_segment("success")
+    state = json.loads(json.dumps(ctl.memory_state()))
+    assert len(state["points"]) == 1
+    other = ContactEstimator(schedule, force)
+    other.load_memory(state)
+    other.reset()
+    ctl.reset()  # the next segment: both fit the fruit's points as earlier segments' ones
+    assert other.estimate(0.3) == pytest.approx(ctl.estimate(0.3)) and other.estimate(0.3) != 0
+    # Without the memory calls (one segment per fruit) every trial starts from the prior.
+    fresh = ContactEstimator(schedule, force)
+    _drive(fresh)
+    fresh.reset()
+    assert fresh.estimate(0.3) == 0.0
+
+
+def test_the_estimator_never_commands_a_nan_and_aborts_on_bad_efforts() -> None:
+    schedule, force = _pushing(0, 0.0)
+    ctl = ContactEstimator(schedule, force, max_bad_ticks=3)
+    ctl.reset()
+    bad = states(0, 4)
+    for s in bad:
+        object.__setattr__(s, "effort", np.full(7, np.nan))
+    for i, s in enumerate(bad):
+        offset, _ = ctl.correct(i, i / 4, s, START.as_array())
+        assert np.all(np.isfinite(offset))
+    assert ctl.abort_reason is not None and "unusable ticks" in ctl.abort_reason
+    with pytest.raises(InvalidValueError, match="list of \\[phase, offset\\] pairs"):
+        ctl.load_memory({"points": [[0.1, float("nan")]]})
+    with pytest.raises(InvalidValueError, match="force_estimate must be callable"):
+        ContactEstimator(schedule, None)  # type: ignore[arg-type]
+    with pytest.raises(InvalidValueError, match="contact_force"):
+        EstimatorGains(contact_force=0.0)
+
+
+def test_roboninja_is_registered() -> None:
+    spec = controller_spec("roboninja")
+    assert spec.estimator is not None and spec.mode == "continuous"

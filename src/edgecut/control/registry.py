@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from edgecut.config import Scenario
+from edgecut.control.contact_estimator import ContactEstimator, EstimatorGains
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
 from edgecut.control.memory import FruitMemory, MemoryGains
@@ -74,6 +75,9 @@ class ControllerSpec:
             direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
             0 leaves it off.
         pi: The gains of ``law="pi"``.
+        estimator: The settings of the RoboNinja-style peer
+            (:class:`~edgecut.control.contact_estimator.ContactEstimator`), which replaces
+            the law, the belief and the classifier; ``None`` for the others.
         memory: The settings of a memory across the segments of a fruit
             (:class:`~edgecut.control.memory.FruitMemory` around the law); ``None`` for
             none.
@@ -91,6 +95,7 @@ class ControllerSpec:
     contact_gain: float = 0.0
     pi: PIGains | None = None
     memory: MemoryGains | None = None
+    estimator: EstimatorGains | None = None
 
 
 ROBUST = ControllerSpec(
@@ -255,6 +260,15 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ROBUST,
         MEMORY,
         ControllerSpec(
+            "roboninja",
+            "a RoboNinja-style peer: the boundary estimated from contact events (force along "
+            "the boundary normal), followed at a tolerance that grows at each contact, the "
+            "estimate kept across a fruit's segments (docs/control.md)",
+            mode="continuous",
+            direction="radial",
+            estimator=EstimatorGains(),
+        ),
+        ControllerSpec(
             "paper-continuous-contact",
             "the paper's law at every tick on the contact-aware belief",
             mode="continuous",
@@ -314,7 +328,7 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery | FruitMemory:
+) -> UncertaintyFeedback | PathRecovery | FruitMemory | ContactEstimator:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -344,6 +358,22 @@ def make_controller(
     """
     spec = name if isinstance(name, ControllerSpec) else controller_spec(name)
     name = spec.name
+    if spec.estimator is not None:
+        if center is None:
+            raise InvalidValueError(
+                f"controller {name!r} follows the boundary normal: pass center=(x, y, z) "
+                "(the scenario's fruit.center); got None"
+            )
+        return ContactEstimator(
+            RadialSchedule(
+                center,
+                gain=gain,
+                tool_point=PARING_KNIFE.edge_mid_in_tool if tool_point is None else tool_point,
+            ),
+            jacobian_force_estimate(arm if arm is not None else _pr2_arm()),
+            spec.estimator,
+            name=spec.name,
+        )
     model = MediumClassifier.from_dict(classifier)
     schedule: GainSchedule
     if spec.direction == "side_normal":
