@@ -150,35 +150,40 @@ def test_a_fruits_first_segment_is_the_wrapped_law_to_the_bit() -> None:
     assert run(memory, 3) == run(robust_like(), 3)
 
 
-def test_the_next_segment_starts_where_the_last_one_found_the_boundary() -> None:
-    memory = FruitMemory(robust_like(), MemoryGains(n_coef=1, caution=0.0))
+def test_after_a_good_segment_the_law_stays_inside_the_fruits_corridor() -> None:
+    memory = FruitMemory(robust_like(), MemoryGains(n_coef=2, width=0.001, caution=0.0))
     memory.begin_fruit()
-    first = run(memory, 3)
+    run(memory, 3)
+    memory.end_segment("stuck_in_peel")  # a failed segment is no good path
+    assert memory.belief.n_segments == 0 and memory.corridor(0.5) == (-np.inf, np.inf)
+    run(memory, 3)
     memory.end_segment("success")
     assert memory.belief.n_segments == 1
-    second = run(memory, 3)  # the same efforts: only the feedforward differs
-    assert second != first
-    d = memory.inner.direction(0.5, states(3)[0], START.as_array())
-    shift = [
-        float((np.frombuffer(b, dtype=np.float64) - np.frombuffer(a, dtype=np.float64)) @ d)
-        for a, b in zip(first[1:], second[1:], strict=True)
-    ]
-    mean, _ = memory.belief.posterior()
-    # Where nothing is clamped, every correction moved by the planned offset.
-    assert np.median(shift) == pytest.approx(mean[0], abs=1e-9)
+    free = run(robust_like(), 5)
+    held = run(memory, 5)
+    assert held != free
+    d = memory.inner.direction(0.5, states(5)[0], START.as_array())
+    for i, b in enumerate(held[1:]):
+        s = float(np.frombuffer(b, dtype=np.float64) @ d)
+        low, high = memory.corridor(i / 24)
+        assert low - 1e-12 <= s <= high + 1e-12
+        assert high - low == pytest.approx(0.002)
 
 
-def test_outcomes_move_the_margin_within_its_bounds() -> None:
-    memory = FruitMemory(robust_like(), MemoryGains(stuck_step=0.001, max_margin=0.0015))
+def test_outcomes_shift_the_corridor_within_its_bounds() -> None:
+    memory = FruitMemory(robust_like(), MemoryGains(stuck_step=0.001, max_shift=0.0015))
     memory.begin_fruit()
     memory.end_segment("stuck_in_peel")
-    assert memory.margin == pytest.approx(0.001)
+    assert memory.shift == pytest.approx(0.001)
     memory.end_segment("stuck_in_peel")
-    assert memory.margin == pytest.approx(0.0015)
+    assert memory.shift == pytest.approx(0.0015)
     memory.end_segment("segment_torn")
-    assert memory.margin == pytest.approx(0.0005)
+    assert memory.shift == pytest.approx(0.0005)
     memory.end_segment("unknown")
-    assert memory.margin == pytest.approx(0.0005)
+    assert memory.shift == pytest.approx(0.0005)
+    for _ in range(4):
+        memory.end_segment("segment_torn")
+    assert memory.shift == pytest.approx(-0.0015)
     with pytest.raises(InvalidValueError, match="outcome must be one of"):
         memory.end_segment("burnt")
 
@@ -187,16 +192,17 @@ def test_the_memory_resumes_to_the_bit_and_refuses_a_bad_state() -> None:
     a = FruitMemory(robust_like())
     a.begin_fruit()
     run(a, 1)
+    a.end_segment("success")
     a.end_segment("stuck_in_peel")
     b = FruitMemory(robust_like())
     b.load_memory(json.loads(json.dumps(a.memory_state())))
     assert run(a, 2) == run(b, 2)
-    with pytest.raises(InvalidValueError, match="object with belief and margin"):
-        b.load_memory({"margin": 0.0})
-    with pytest.raises(InvalidValueError, match="memory margin must be a number"):
-        b.load_memory({"belief": a.belief.to_dict(), "margin": "wide"})
-    with pytest.raises(InvalidValueError, match="memory margin"):
-        b.load_memory({"belief": a.belief.to_dict(), "margin": 1.0})
+    with pytest.raises(InvalidValueError, match="object with belief and shift"):
+        b.load_memory({"shift": 0.0})
+    with pytest.raises(InvalidValueError, match="memory shift must be a number"):
+        b.load_memory({"belief": a.belief.to_dict(), "shift": "wide"})
+    with pytest.raises(InvalidValueError, match="memory shift"):
+        b.load_memory({"belief": a.belief.to_dict(), "shift": 1.0})
 
 
 def test_memory_gains_refuse_bad_values() -> None:

@@ -426,6 +426,17 @@ class UncertaintyFeedback:
         self._offset = bias * d
         return self._offset.copy()
 
+    def clamp_state(self, low: float, high: float) -> None:
+        """Clamp the integral and PI laws' state (the offset ``s_I``, m) into ``[low, high]``.
+
+        A wrapper that clamps this law's offset (:class:`~edgecut.control.memory.FruitMemory`
+        keeps it inside a corridor) clamps the integrator with it, so that it cannot wind
+        up beyond what is commanded (the anti-windup of :mod:`edgecut.control.pi`). The
+        proportional law has no state: nothing changes.
+        """
+        if self.law != "proportional" and low <= high:
+            self._s = min(max(self._s, float(low)), float(high))
+
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe description of the controller's settings (``pi`` only for that law)."""
         out = {

@@ -1,28 +1,34 @@
-r"""The controller with memory: ``robust`` steered by what the fruit's earlier segments showed.
+r"""The controller with memory: ``robust`` kept inside the corridor the fruit's good cuts found.
 
 A person scooping a grapefruit does not cut its fourth segment as if it were the first.
 :class:`FruitMemory` wraps the ``robust`` controller (:data:`~edgecut.control.registry.ROBUST`,
-unchanged within a segment) and keeps, from segment to segment of one fruit, a
-:class:`~edgecut.control.boundary_belief.BoundaryBelief`: where along the path the boundary
-runs, as a profile of a few coefficients. Between segments (never during one, so the
-per-tick cost is ``robust``'s plus one addition):
+which runs within each segment as it is) and keeps, from segment to segment of one fruit, a
+:class:`~edgecut.control.boundary_belief.BoundaryBelief` about the fruit's **good path**:
+the offset :math:`g(\phi)` along the boundary normal (positive toward the fruit's centre) at
+which a segment of this fruit was cut successfully, as a profile of a few coefficients.
 
-* **measure**: the offsets along the boundary normal at which the blade was held at each
-  correction of the segment just cut (the wrapped law's output plus the feedforward, what
-  the arm was commanded; read from its own corrections, never from the simulator) are
-  fitted with :func:`~edgecut.control.boundary_belief.fit_profile`, and the coefficients
-  folded into the belief;
-* **the outcome** a person reports moves a margin: ``stuck_in_peel`` adds ``stuck_step``
-  (the blade went too near the peel for this fruit), ``segment_torn`` takes off
-  ``torn_step`` (too far inside), within ``[0, max_margin]``;
-* **plan** the next segment: a feedforward offset :math:`f(\phi) = \hat b(\phi) + z\,\sigma(\phi)
-  + m` along the boundary normal, the predicted profile's mean, ``caution`` :math:`z` times
-  its standard deviation and the margin :math:`m`, added to the wrapped law's correction
-  and clamped with it to the gain (and the end cap over the path's end). A fruit's first
-  segment has no measurement: its feedforward is zero (``prior_mean`` zero) and the
+Why that and not the boundary itself: the arm never senses the boundary, only where the law
+held the blade and how the segment ended. On ``robust``'s trials of the wall world
+world-01 (30 fruits, 4 segments each; docs/control.md, "The controller with memory") its
+segments failed in two ways the fruit predicts: **torn** segments are ones the law backed 5-8
+mm off toward the centre on a false peel belief, on fruits whose good segments it had cut
+near the nominal path; **stuck** ones went closer to the peel than the fruit's good segments
+had. Between segments (never during one: the per-tick cost is ``robust``'s plus a clamp):
+
+* **measure**: a successful segment's offsets, at the corrections past ``from_phase`` (the
+  law's output as commanded, read from the controller's own corrections, never from the
+  simulator), are fitted with :func:`~edgecut.control.boundary_belief.fit_profile` and
+  folded into the belief (failed segments are not a good path and are not folded in);
+* **the outcome** a person reports moves a shift: ``stuck_in_peel`` adds ``stuck_step``
+  (toward the centre), ``segment_torn`` takes off ``torn_step``, within ``±max_shift``;
+* **plan** the next segment: the corridor :math:`\hat g(\phi) + m \pm (w + z\,\sigma)`, the
+  belief's mean profile plus the shift, ``width`` :math:`w` plus ``caution`` :math:`z` times
+  the posterior standard deviation of the mean; the wrapped law's offset along the normal,
+  and its integrator (:meth:`~edgecut.control.UncertaintyFeedback.clamp_state`), are kept
+  inside it. Before the fruit's first good segment there is no corridor, and the
   controller is ``robust`` to the bit (``tests/test_memory.py``).
 
-Its state (the belief's sums, the margin) is :meth:`FruitMemory.memory_state`, stored with
+Its state (the belief's sums, the shift) is :meth:`FruitMemory.memory_state`, stored with
 each segment's trial, so a campaign resumes mid-fruit (:class:`edgecut.trial.Remembering`).
 """
 
@@ -40,7 +46,7 @@ from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot.base import RobotState
 
-__all__ = ["FruitMemory", "MemoryGains"]
+__all__ = ["OUTCOMES", "FruitMemory", "MemoryGains"]
 
 OUTCOMES = ("success", "stuck_in_peel", "segment_torn", "aborted", "unknown")
 """The outcomes ``end_segment`` takes (``"unknown"``: nobody said)."""
@@ -51,27 +57,27 @@ class MemoryGains:
     """The memory's settings (SI units). See the module docstring.
 
     Attributes:
-        n_coef: Coefficients of the boundary profile (1: an offset; 2: and a tilt; 3: and a
-            bow).
+        n_coef: Coefficients of the good path's profile (1: an offset; 2: and a tilt).
         prior_std: Prior standard deviation (m) of each of the fruit's coefficients.
-        segment_std: Standard deviation (m) of a segment's own deviation from its fruit's
-            profile, the measurement's noise included.
-        caution: ``z``: the feedforward keeps the blade ``z`` predictive standard deviations
-            toward the fruit's centre from the predicted profile.
-        stuck_step: Margin (m) added after a segment reported stuck in the peel.
-        torn_step: Margin (m) taken off after a segment reported torn.
-        max_margin: Largest margin (m).
+        segment_std: Standard deviation (m) of one good segment's profile about its
+            fruit's.
+        width: Half-width (m) of the corridor about the good path.
+        caution: ``z``: the corridor widens by ``z`` posterior standard deviations.
+        stuck_step: Shift (m) toward the centre after a segment reported stuck in the peel.
+        torn_step: Shift (m) away from the centre after a segment reported torn.
+        max_shift: Largest shift (m) either way.
         from_phase: Corrections before this phase are left out of the measurement (the
-            entry, where the law's floor and not the boundary sets the offset).
+            entry, where the law's floor and not the fruit sets the offset).
     """
 
     n_coef: int = 2
     prior_std: float = 0.004
-    segment_std: float = 0.002
-    caution: float = 0.0
+    segment_std: float = 0.0015
+    width: float = 0.002
+    caution: float = 1.0
     stuck_step: float = 0.001
     torn_step: float = 0.001
-    max_margin: float = 0.004
+    max_shift: float = 0.003
     from_phase: float = 0.15
 
     def __post_init__(self) -> None:
@@ -80,7 +86,7 @@ class MemoryGains:
         check_in_range(self.n_coef, "n_coef", 1, 4)
         for name in ("prior_std", "segment_std"):
             object.__setattr__(self, name, check_positive(getattr(self, name), name))
-        for name in ("caution", "stuck_step", "torn_step", "max_margin"):
+        for name in ("width", "caution", "stuck_step", "torn_step", "max_shift"):
             value = check_positive(getattr(self, name), name, allow_zero=True)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "from_phase", check_in_range(self.from_phase, "from_phase", 0, 1))
@@ -117,8 +123,9 @@ class FruitMemory:
         self.name = name
         g = self.gains
         self.belief = BoundaryBelief([g.prior_std] * g.n_coef, [g.segment_std] * g.n_coef)
-        self.margin = 0.0
-        self._plan = np.zeros(g.n_coef)  # the feedforward's coefficients this segment
+        self.shift = 0.0
+        self._centre: np.ndarray | None = None  # the corridor's centre profile, if any
+        self._half = math.inf
         self._trace: list[tuple[float, float]] = []
         self.reset()
 
@@ -128,47 +135,48 @@ class FruitMemory:
         self.inner.reset()
         self._trace = []
 
-    def _feedforward(self, phase: float) -> float:
-        if not self._plan.any():
-            return 0.0
-        return float(basis(phase, self.gains.n_coef)[0] @ self._plan)
+    def corridor(self, phase: float) -> tuple[float, float]:
+        """``(low, high)``: the offsets (m) along the normal this segment may take at ``phase``.
 
-    def _limit(self, phase: float) -> float:
-        gain = self.inner.schedule.gain
-        pi = self.inner.pi
-        if pi is not None and phase >= pi.end_phase:
-            return min(pi.end_cap, gain)
-        return gain
+        ``(-inf, inf)`` before the fruit's first good segment.
+        """
+        if self._centre is None:
+            return -math.inf, math.inf
+        c = float(basis(phase, self.gains.n_coef)[0] @ self._centre) + self.shift
+        return c - self._half, c + self._half
 
     def correct(
         self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
     ) -> tuple[np.ndarray, float]:
-        """The wrapped law's correction plus the plan's feedforward, clamped to the gain."""
+        """The wrapped law's correction, kept inside the corridor."""
         offset, p = self.inner.correct(time_index, phase, state, nominal)
-        ff = self._feedforward(float(phase))
-        if ff != 0.0:
-            d = self.inner.direction(float(phase), state, nominal)
-            s = float(offset @ d) + ff
-            lim = self._limit(float(phase))
-            s_clamped = min(max(s, -lim), lim)
-            offset = offset + (s_clamped - float(offset @ d)) * d
-        if float(phase) >= self.gains.from_phase:
-            d = self.inner.direction(float(phase), state, nominal)
-            s_total = float(offset @ d)
-            if math.isfinite(s_total):
-                self._trace.append((float(phase), s_total))
+        phase = float(phase)
+        if self._centre is not None or phase >= self.gains.from_phase:
+            d = self.inner.direction(phase, state, nominal)
+            s = float(offset @ d)
+            if self._centre is not None:
+                low, high = self.corridor(phase)
+                clamped = min(max(s, low), high)
+                if clamped != s and math.isfinite(clamped):
+                    offset = offset + (clamped - s) * d
+                    s = clamped
+                self.inner.clamp_state(low, high)
+            if phase >= self.gains.from_phase and math.isfinite(s):
+                self._trace.append((phase, s))
         return offset, p
 
     def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
-        """The wrapped law's entry offset plus the feedforward at the path's start."""
+        """The wrapped law's entry offset, kept inside the corridor at the path's start."""
         entry = self.inner.entry_offset(state, start)
-        ff = self._feedforward(0.0)
-        if ff == 0.0:
+        if self._centre is None:
             return entry
         d = self.inner.direction(0.0, state, np.asarray(start, dtype=np.float64))
         base = np.zeros(3) if entry is None else entry
-        s = min(max(float(base @ d) + ff, -self.inner.schedule.gain), self.inner.schedule.gain)
-        return base + (s - float(base @ d)) * d
+        s = float(base @ d)
+        low, high = self.corridor(0.0)
+        clamped = min(max(s, low), high)
+        self.inner.clamp_state(low, high)
+        return base + (clamped - s) * d
 
     @property
     def abort_reason(self) -> str | None:
@@ -182,13 +190,13 @@ class FruitMemory:
 
     # ------------------------------------------------------------- between segments
     def begin_fruit(self) -> None:
-        """A new fruit: the prior, no margin, no feedforward."""
+        """A new fruit: the prior, no shift, no corridor."""
         self.belief.reset()
-        self.margin = 0.0
-        self._plan = np.zeros(self.gains.n_coef)
+        self.shift = 0.0
+        self._replan()
 
     def end_segment(self, outcome: str) -> None:
-        """Fold the segment's corrections and its outcome in; plan the next segment.
+        """Fold the segment's corrections (if it succeeded) and its outcome in; replan.
 
         Raises:
             InvalidValueError: If ``outcome`` is not one of :data:`OUTCOMES`.
@@ -198,32 +206,30 @@ class FruitMemory:
                 f"outcome must be one of {', '.join(OUTCOMES)}; got {outcome!r}"
             )
         g = self.gains
-        if self._trace:
+        if outcome == "success" and self._trace:
             phase, s = np.array(self._trace).T
             measured = fit_profile(phase, s, g.n_coef)
             if measured is not None:
                 self.belief.add(measured)
         if outcome == "stuck_in_peel":
-            self.margin = min(self.margin + g.stuck_step, g.max_margin)
+            self.shift = min(self.shift + g.stuck_step, g.max_shift)
         elif outcome == "segment_torn":
-            self.margin = max(self.margin - g.torn_step, 0.0)
+            self.shift = max(self.shift - g.torn_step, -g.max_shift)
         self._replan()
 
     def _replan(self) -> None:
-        g = self.gains
-        if self.belief.n_segments == 0 and self.margin == 0.0:
-            self._plan = np.zeros(g.n_coef)
+        if self.belief.n_segments == 0:
+            self._centre, self._half = None, math.inf
             return
-        mean, _ = self.belief.posterior()
-        plan = mean.copy()
-        if g.caution > 0.0 or self.margin > 0.0:  # a constant shift: the P_0 coefficient
-            _, std = self.belief.predict(np.linspace(0.0, 1.0, 11))
-            plan[0] += g.caution * float(std.mean()) + self.margin
-        self._plan = plan
+        mean, cov = self.belief.posterior()
+        b = basis(np.linspace(0.0, 1.0, 11), self.gains.n_coef)
+        sd = float(np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", b, cov, b), 0.0)).mean())
+        self._centre = mean
+        self._half = self.gains.width + self.gains.caution * sd
 
     def memory_state(self) -> dict[str, Any]:
-        """The belief's sums and the margin (JSON-safe)."""
-        return {"belief": self.belief.to_dict(), "margin": float(self.margin)}
+        """The belief's sums and the shift (JSON-safe)."""
+        return {"belief": self.belief.to_dict(), "shift": float(self.shift)}
 
     def load_memory(self, state: dict[str, Any]) -> None:
         """Take up :meth:`memory_state`'s state and plan the segment from it.
@@ -231,15 +237,16 @@ class FruitMemory:
         Raises:
             InvalidValueError: If a key is missing or of the wrong kind, naming it.
         """
-        if not isinstance(state, dict) or "belief" not in state or "margin" not in state:
+        if not isinstance(state, dict) or "belief" not in state or "shift" not in state:
             raise InvalidValueError(
-                f"memory must be an object with belief and margin; got {state!r:.80}"
+                f"memory must be an object with belief and shift; got {state!r:.80}"
             )
-        margin = state["margin"]
-        if isinstance(margin, bool) or not isinstance(margin, (int, float)):
-            raise InvalidValueError(f"memory margin must be a number; got {margin!r}")
+        shift = state["shift"]
+        if isinstance(shift, bool) or not isinstance(shift, (int, float)):
+            raise InvalidValueError(f"memory shift must be a number; got {shift!r}")
+        cap = self.gains.max_shift
         self.belief.load(state["belief"])
-        self.margin = check_in_range(float(margin), "memory margin", 0.0, self.gains.max_margin)
+        self.shift = check_in_range(float(shift), "memory shift", -cap, cap)
         self._replan()
 
     def to_dict(self) -> dict[str, Any]:
