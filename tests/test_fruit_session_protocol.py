@@ -121,3 +121,37 @@ def test_collect_cuts_k_segments_of_each_fruit(tmp_path: Path) -> None:
     assert store.indices() == [0, 1, 2, 3]
     assert [store.read(i).segment_index for i in range(4)] == [0, 1, 0, 1]
     assert [store.read(i).fruit_index for i in range(4)] == [0, 0, 1, 1]
+
+
+def test_ablation_of_remembering_controllers_with_the_bound_and_a_reference_row(
+    tmp_path: Path,
+) -> None:
+    from edgecut.protocol import run_ablation
+
+    sc = with_segments_per_fruit(Scenario.default(), 2)
+    res = run_ablation(
+        sc, out=tmp_path / "abl", trials=2, controllers=["paper", "robust", "memory", "roboninja"],
+        sizes=TINY, workers=1, bound=True, versus="robust",
+    )  # fmt: skip
+    table = res.table
+    assert table["versus"] == "robust" and table["segments_per_fruit"] == 2
+    rows = table["rows"]
+    assert rows["robust"]["vs_robust"] is None and rows["open_loop"]["vs_robust"] is None
+    for name in ("memory", "roboninja", "paper"):
+        assert {"b", "c", "p"} <= set(rows[name]["vs_robust"])
+        assert rows[name]["vs_robust_clustered"]["clusters"] == 2
+        assert [r["segment"] for r in rows[name]["by_segment"]] == [0, 1]
+    # The memory of each segment is stored with its trial; the memoryless rows store none.
+    memory = [TrialStore(tmp_path / "abl" / "store" / "memory").read(i) for i in range(4)]
+    assert [r.memory is not None for r in memory] == [True] * 4
+    assert TrialStore(tmp_path / "abl" / "store" / "robust").read(1).memory is None
+    bound = table["success_bound"]
+    assert bound["fruits"] == 4 and 0 <= bound["bound"] <= 4
+    later = bound["later_shares"]
+    for name, s in bound["shares"].items():
+        assert s["savable"] + s["beyond"] == rows[name]["success"]
+        assert later[name]["segments"] == 2 and later[name]["bound"] <= 2
+    text = res.markdown
+    assert "Against `robust` on the same segments:" in text
+    assert "| controller | of the bound | segments 2-2 (bound" in text
+    assert (tmp_path / "abl" / "ablation.md").read_text().strip() == text

@@ -151,7 +151,9 @@ def test_a_fruits_first_segment_is_the_wrapped_law_to_the_bit() -> None:
 
 
 def test_after_a_good_segment_the_law_stays_inside_the_fruits_corridor() -> None:
-    memory = FruitMemory(robust_like(), MemoryGains(n_coef=2, width=0.001, caution=0.0))
+    memory = FruitMemory(
+        robust_like(), MemoryGains(n_coef=2, width=0.001, caution=0.0, ceiling=True)
+    )
     memory.begin_fruit()
     run(memory, 3)
     memory.end_segment("stuck_in_peel")  # a failed segment is no good path

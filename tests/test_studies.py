@@ -124,6 +124,11 @@ def test_ablation_resumes_to_the_same_table_and_refuses_its_out_without_resume(
         ({"controllers": []}, InvalidValueError, "at least one controller"),
         ({"controllers": ["paper", "paper"]}, InvalidValueError, "lists 'paper' 2 times"),
         ({"controllers": ["paper", "sevro"]}, UnknownNameError, "sevro"),
+        (
+            {"controllers": ["paper"], "versus": "robust"},
+            InvalidValueError,
+            "versus must be one of the controllers \\(paper\\); got 'robust'",
+        ),
     ],
 )
 def test_ablation_refuses_bad_arguments_before_any_work(

@@ -112,6 +112,12 @@ def ablation_command(
     ),
     resume: bool = _RESUME,
     segments: int | None = SEGMENTS,
+    bound: bool = typer.Option(
+        False, "--bound", help="Also the success bound on the paired fruits, and each share."
+    ),
+    versus: str | None = typer.Option(
+        None, "--versus", help="A controller of --controllers every row is also tested against."
+    ),
 ) -> None:
     """Every named controller on the same paired fruits: the ablation table.
 
@@ -123,10 +129,24 @@ def ablation_command(
     --segments-per-fruit K each fruit is cut K segments in turn (--trials N fruits, N K
     trials) and every comparison adds the clustered test over fruits.
 
+    With --bound, the success bound on the same fruits and each row's share of it; with
+    --versus NAME, every row's test against that row as well.
+
     Example:
         edgecut ablation --controllers paper,robust --trials 100 --out out/abl
+        edgecut ablation --controllers paper,robust,memory --segments-per-fruit 4
+            --trials 100 --bound --versus robust --out out/abl4
     """
     names = check_controllers(controllers)
+    if versus is not None:
+        from edgecut.control import CONTROLLERS
+
+        allowed = names if names is not None else list(CONTROLLERS)
+        if versus not in allowed:
+            raise CliError(
+                f"--versus {versus!r} is not a row of the table; expected one of "
+                f"{', '.join(allowed)}"
+            )
     stores = (out / "protocol" / "store", out / "store")
     check_study_out(out, resume, [("an ablation", path) for path in stores])
     scenario = with_segments(load_scenario_file(config), segments)
@@ -147,6 +167,8 @@ def ablation_command(
             sizes=QUICK_SIZES if quick else PAPER_SIZES,
             resume=resume,
             log=lambda msg: console.print(f"[bold]edgecut[/bold] {msg}", highlight=False),
+            bound=bound,
+            versus=versus,
         )
     typer.echo(result.markdown)
     typer.echo(f"wrote {out / 'ablation.json'} and {out / 'ablation.md'}")

@@ -66,6 +66,16 @@ class MemoryGains:
         stuck_step: Shift (m) toward the centre after a segment reported stuck in the peel.
         torn_step: Shift (m) away from the centre after a segment reported torn.
         max_shift: Largest shift (m) either way.
+        corridor: Keep the law inside the corridor at all; ``False`` leaves only the
+            outcome's gain changes below.
+        setpoint_step: After each segment reported stuck, the law's set point is lowered
+            by this much for the rest of the fruit (it backs off sooner), raised after each
+            torn one; 0 leaves it.
+        contact_step: Likewise the contact gain, scaled by ``1 + level * contact_step``.
+        max_level: Largest number of such steps either way.
+        ceiling: Bound the corridor toward the centre too; ``False`` keeps only its floor
+            (the law may back off from the peel as far as it likes, never come closer to
+            it than the fruit's good path less the half-width).
         from_phase: Corrections before this phase are left out of the measurement (the
             entry, where the law's floor and not the fruit sets the offset).
     """
@@ -78,6 +88,11 @@ class MemoryGains:
     stuck_step: float = 0.001
     torn_step: float = 0.001
     max_shift: float = 0.003
+    corridor: bool = True
+    setpoint_step: float = 0.0
+    contact_step: float = 0.0
+    max_level: int = 2
+    ceiling: bool = False
     from_phase: float = 0.15
 
     def __post_init__(self) -> None:
@@ -86,7 +101,18 @@ class MemoryGains:
         check_in_range(self.n_coef, "n_coef", 1, 4)
         for name in ("prior_std", "segment_std"):
             object.__setattr__(self, name, check_positive(getattr(self, name), name))
-        for name in ("width", "caution", "stuck_step", "torn_step", "max_shift"):
+        for name in ("ceiling", "corridor"):
+            if not isinstance(getattr(self, name), bool):
+                raise InvalidValueError(
+                    f"{name} must be true or false; got {getattr(self, name)!r}"
+                )
+        if isinstance(self.max_level, bool) or not isinstance(self.max_level, int):
+            raise InvalidValueError(f"max_level must be an int >= 0; got {self.max_level!r}")
+        check_in_range(self.max_level, "max_level", 0, 10)
+        for name in (
+            "width", "caution", "stuck_step", "torn_step", "max_shift", "setpoint_step",
+            "contact_step",
+        ):  # fmt: skip
             value = check_positive(getattr(self, name), name, allow_zero=True)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "from_phase", check_in_range(self.from_phase, "from_phase", 0, 1))
@@ -124,6 +150,8 @@ class FruitMemory:
         g = self.gains
         self.belief = BoundaryBelief([g.prior_std] * g.n_coef, [g.segment_std] * g.n_coef)
         self.shift = 0.0
+        self.level = 0  # stuck segments less torn ones, within ±max_level
+        self._setpoint, self._contact_gain = inner.setpoint, inner.contact_gain
         self._centre: np.ndarray | None = None  # the corridor's centre profile, if any
         self._half = math.inf
         self._trace: list[tuple[float, float]] = []
@@ -131,7 +159,10 @@ class FruitMemory:
 
     # ------------------------------------------------------------- within a segment
     def reset(self) -> None:
-        """Start a segment: the wrapped law's reset; the memory is kept."""
+        """Start a segment: the wrapped law's reset, at the fruit's gains; the memory is kept."""
+        g = self.gains
+        self.inner.setpoint = min(max(self._setpoint - self.level * g.setpoint_step, 0.05), 0.95)
+        self.inner.contact_gain = self._contact_gain * max(1.0 + self.level * g.contact_step, 0.0)
         self.inner.reset()
         self._trace = []
 
@@ -140,10 +171,10 @@ class FruitMemory:
 
         ``(-inf, inf)`` before the fruit's first good segment.
         """
-        if self._centre is None:
+        if self._centre is None or not self.gains.corridor:
             return -math.inf, math.inf
         c = float(basis(phase, self.gains.n_coef)[0] @ self._centre) + self.shift
-        return c - self._half, c + self._half
+        return c - self._half, c + self._half if self.gains.ceiling else math.inf
 
     def correct(
         self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
@@ -151,10 +182,11 @@ class FruitMemory:
         """The wrapped law's correction, kept inside the corridor."""
         offset, p = self.inner.correct(time_index, phase, state, nominal)
         phase = float(phase)
-        if self._centre is not None or phase >= self.gains.from_phase:
+        held = self._centre is not None and self.gains.corridor
+        if held or phase >= self.gains.from_phase:
             d = self.inner.direction(phase, state, nominal)
             s = float(offset @ d)
-            if self._centre is not None:
+            if held:
                 low, high = self.corridor(phase)
                 clamped = min(max(s, low), high)
                 if clamped != s and math.isfinite(clamped):
@@ -168,7 +200,7 @@ class FruitMemory:
     def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
         """The wrapped law's entry offset, kept inside the corridor at the path's start."""
         entry = self.inner.entry_offset(state, start)
-        if self._centre is None:
+        if self._centre is None or not self.gains.corridor:
             return entry
         d = self.inner.direction(0.0, state, np.asarray(start, dtype=np.float64))
         base = np.zeros(3) if entry is None else entry
@@ -193,6 +225,7 @@ class FruitMemory:
         """A new fruit: the prior, no shift, no corridor."""
         self.belief.reset()
         self.shift = 0.0
+        self.level = 0
         self._replan()
 
     def end_segment(self, outcome: str) -> None:
@@ -213,8 +246,10 @@ class FruitMemory:
                 self.belief.add(measured)
         if outcome == "stuck_in_peel":
             self.shift = min(self.shift + g.stuck_step, g.max_shift)
+            self.level = min(self.level + 1, g.max_level)
         elif outcome == "segment_torn":
             self.shift = max(self.shift - g.torn_step, -g.max_shift)
+            self.level = max(self.level - 1, -g.max_level)
         self._replan()
 
     def _replan(self) -> None:
@@ -229,7 +264,11 @@ class FruitMemory:
 
     def memory_state(self) -> dict[str, Any]:
         """The belief's sums and the shift (JSON-safe)."""
-        return {"belief": self.belief.to_dict(), "shift": float(self.shift)}
+        return {
+            "belief": self.belief.to_dict(),
+            "shift": float(self.shift),
+            "level": int(self.level),
+        }
 
     def load_memory(self, state: dict[str, Any]) -> None:
         """Take up :meth:`memory_state`'s state and plan the segment from it.
@@ -245,8 +284,14 @@ class FruitMemory:
         if isinstance(shift, bool) or not isinstance(shift, (int, float)):
             raise InvalidValueError(f"memory shift must be a number; got {shift!r}")
         cap = self.gains.max_shift
+        level = state.get("level", 0)
+        if isinstance(level, bool) or not isinstance(level, int):
+            raise InvalidValueError(f"memory level must be an int; got {level!r}")
         self.belief.load(state["belief"])
         self.shift = check_in_range(float(shift), "memory shift", -cap, cap)
+        self.level = int(
+            check_in_range(level, "memory level", -self.gains.max_level, self.gains.max_level)
+        )
         self._replan()
 
     def to_dict(self) -> dict[str, Any]:

@@ -29,8 +29,20 @@ from edgecut.config import Scenario
 from edgecut.control import CONTROLLERS, controller_spec, make_controller, scenario_radial
 from edgecut.exceptions import InvalidValueError
 from edgecut.medium import paper_protocol
-from edgecut.protocol.paper import PAPER_SIZES, ProtocolSizes, reproduce, stage_seed
-from edgecut.protocol.summary import clustered_records, mcnemar_paired, outcome_summary
+from edgecut.protocol.bound import later_shares, shares
+from edgecut.protocol.paper import (
+    PAPER_SIZES,
+    ProtocolSizes,
+    paired_bound,
+    reproduce,
+    stage_seed,
+)
+from edgecut.protocol.summary import (
+    clustered_records,
+    mcnemar_paired,
+    outcome_summary,
+    segment_rates,
+)
 from edgecut.trial import TrialRecord
 
 __all__ = ["RESIDUAL", "AblationResult", "ablation_markdown", "run_ablation"]
@@ -97,7 +109,66 @@ def ablation_markdown(table: Mapping[str, Any]) -> str:
     lines += [_row(name, s) for name, s in table["rows"].items()]
     if per_fruit > 1:
         lines += ["", *_clustered_lines(table["rows"])]
+    versus = table.get("versus")
+    if versus:
+        lines += ["", *_versus_lines(table["rows"], str(versus), per_fruit > 1)]
+    if "success_bound" in table:
+        lines += ["", *_bound_lines(table["success_bound"], per_fruit)]
     return "\n".join(lines)
+
+
+def _versus_lines(rows: Mapping[str, Any], versus: str, clustered: bool) -> list[str]:
+    """Each row against ``versus``: McNemar, and clustered over fruits in a fruit session."""
+    head = f"| controller | vs {versus}: b / c, McNemar p |"
+    rule = "| --- | --- |"
+    if clustered:
+        head += " clustered p, difference (95 % CI) |"
+        rule += " --- |"
+    lines = [f"Against `{versus}` on the same segments:", "", head, rule]
+    for name, s in rows.items():
+        m = s.get(f"vs_{versus}")
+        if m is None:
+            continue
+        line = f"| {name} | {_test(m)} |"
+        if clustered:
+            c = s[f"vs_{versus}_clustered"]
+            lo, hi = c["difference_ci"]
+            line += (
+                f" p = {c['p']:.2g}, {100 * c['difference']:+.1f} "
+                f"({100 * lo:+.1f} to {100 * hi:+.1f}) pts |"
+            )
+        lines.append(line)
+    return lines
+
+
+def _share(s: Mapping[str, Any]) -> str:
+    share = float(s["share"])
+    pct = "—" if share != share else f"{100 * share:.1f} %"
+    return f"{s['savable']} ({pct}, +{s['beyond']} beyond)"
+
+
+def _bound_lines(bound: Mapping[str, Any], per_fruit: int) -> list[str]:
+    """The success bound and each row's share of it (its successes on savable fruits)."""
+    later = bound.get("later_shares")
+    lines = [
+        f"Success bound: {bound['bound']} of {bound['fruits']} segments savable by a path "
+        f"within the gain (lost: "
+        + ", ".join(f"{k} {v}" for k, v in bound["lost"].items() if v)
+        + "). Share: successes on savable segments over the bound; '+k beyond': successes "
+        "the bound calls lost.",
+        "",
+    ]
+    if later:
+        first = next(iter(later.values()))
+        lines += [
+            f"| controller | of the bound | segments 2-{per_fruit} (bound {first['bound']}) |",
+            "| --- | --- | --- |",
+        ]
+        lines += [f"| {n} | {_share(s)} | {_share(later[n])} |" for n, s in bound["shares"].items()]
+    else:
+        lines += ["| controller | of the bound |", "| --- | --- |"]
+        lines += [f"| {n} | {_share(s)} |" for n, s in bound["shares"].items()]
+    return lines
 
 
 def _clustered_lines(rows: Mapping[str, Any]) -> list[str]:
@@ -161,6 +232,8 @@ def run_ablation(
     sizes: ProtocolSizes = PAPER_SIZES,
     resume: bool = False,
     log: Callable[[str], None] | None = None,
+    bound: bool = False,
+    versus: str | None = None,
 ) -> AblationResult:
     """Run open loop and every controller of ``controllers`` on the same ``trials`` fruits.
 
@@ -177,6 +250,12 @@ def run_ablation(
         sizes: The protocol's trial counts, which train the classifier.
         resume: Reuse the trials already under ``out`` (same arguments only).
         log: Called with one line per stage and per row (``None``: silent).
+        bound: Also compute the success bound on the paired fruits
+            (:func:`~edgecut.protocol.paper.paired_bound`) and each row's share of it
+            (one decimal; in a fruit session also over the segments after each fruit's
+            first).
+        versus: A row of ``controllers`` every other row is also tested against (McNemar,
+            and clustered in a fruit session), e.g. ``"robust"``.
 
     Returns:
         The table, its Markdown and each row's records; ``ablation.json`` and
@@ -190,6 +269,10 @@ def run_ablation(
     if isinstance(trials, bool) or not isinstance(trials, int) or trials < 1:
         raise InvalidValueError(f"trials must be an int >= 1; got {trials!r}")
     names = _names(controllers)
+    if versus is not None and versus not in names:
+        raise InvalidValueError(
+            f"versus must be one of the controllers ({', '.join(names)}); got {versus!r}"
+        )
     scenario = Scenario.default() if scenario is None else scenario
     seed = scenario.seed if seed is None else int(seed)
     say = log or (lambda _msg: None)
@@ -240,7 +323,16 @@ def run_ablation(
         )
         runs[row] = campaign(row, spec)
         say(f"{row}: {outcome_summary(runs[row])['success']} / {trials * per_fruit}")
-    table = _table(scenario, seed, trials, base.results, runs)
+    table = _table(scenario, seed, trials, base.results, runs, versus)
+    if bound:
+        say("the success bound on the paired fruits")
+        b = paired_bound(TrialSpec(scenario, dmp, None, seed=p_seed), trials * per_fruit)
+        b["shares"] = shares(b, runs)
+        if per_fruit > 1:
+            b["later_shares"] = later_shares(b, runs)
+        for key in ("lost_seeds", "saved_seeds"):
+            b.pop(key)
+        table["success_bound"] = b
     markdown = ablation_markdown(table)
     out.mkdir(parents=True, exist_ok=True)
     (out / "ablation.json").write_text(json.dumps(table, indent=2) + "\n")
@@ -254,6 +346,7 @@ def _table(
     trials: int,
     results: Mapping[str, Any],
     runs: Mapping[str, list[TrialRecord]],
+    versus: str | None = None,
 ) -> dict[str, Any]:
     """The content of ``ablation.json``."""
     rows: dict[str, Any] = {}
@@ -262,13 +355,19 @@ def _table(
         refs = {"vs_open_loop": None if name == "open_loop" else runs["open_loop"]}
         with_paper = "paper" in runs and name not in ("paper", "open_loop")
         refs["vs_paper"] = runs["paper"] if with_paper else None
+        if versus is not None and versus != "paper":
+            refs[f"vs_{versus}"] = None if name in ("open_loop", versus) else runs[versus]
         row = outcome_summary(recs)
         for key, ref in refs.items():
             row[key] = None if ref is None else mcnemar_paired(ref, recs)
             if per_fruit > 1:  # the trials share fruits: the clustered test beside
                 row[f"{key}_clustered"] = None if ref is None else clustered_records(ref, recs)
+        if per_fruit > 1:
+            row["by_segment"] = segment_rates(recs)
         rows[name] = row
-    session = {"segments_per_fruit": per_fruit} if per_fruit > 1 else {}
+    session: dict[str, Any] = {"segments_per_fruit": per_fruit} if per_fruit > 1 else {}
+    if versus is not None:
+        session["versus"] = versus
     return {
         "scenario": scenario.name,
         "seed": seed,

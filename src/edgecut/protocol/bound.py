@@ -32,7 +32,7 @@ from edgecut.robot import Pose, RobotState
 from edgecut.sim.bound import PathClearance, Search
 from edgecut.trial import TrialRecord, run_trial
 
-__all__ = ["SessionEnv", "simulator_search", "shares"]
+__all__ = ["SessionEnv", "later_shares", "simulator_search", "shares"]
 
 SERVO_TARGETS = (-0.0005, -0.0015)
 """Edge depths (m) the ground-truth servos hold (just inside the pulp)."""
@@ -193,5 +193,34 @@ def shares(
             "savable": savable,
             "beyond": beyond,
             "share": savable / b if b else math.nan,
+        }
+    return out
+
+
+def later_shares(
+    bound: Mapping[str, Any], campaigns: Mapping[str, Iterable[TrialRecord]], first: int = 1
+) -> dict[str, dict[str, Any]]:
+    """:func:`shares` over the segments from ``first`` on of each fruit (a fruit session).
+
+    The bound of those segments is their count less those the bound calls lost; every
+    controller's records are the same segments of the same fruits (paired).
+
+    Returns:
+        Per controller ``{"segments", "bound", "successes", "savable", "beyond", "share"}``.
+    """
+    lost = {int(s) for seeds in bound["lost_seeds"].values() for s in seeds}
+    out: dict[str, dict[str, Any]] = {}
+    for name, records in campaigns.items():
+        later = [r for r in records if r.segment_index is not None and r.segment_index >= first]
+        b = sum(int(r.seed) not in lost for r in later)
+        won = [int(r.seed) for r in later if r.outcome == "success"]
+        beyond = sum(s in lost for s in won)
+        out[name] = {
+            "segments": len(later),
+            "bound": b,
+            "successes": len(won),
+            "savable": len(won) - beyond,
+            "beyond": beyond,
+            "share": (len(won) - beyond) / b if b else math.nan,
         }
     return out

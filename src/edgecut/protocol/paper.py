@@ -372,7 +372,7 @@ def _paired_stage(
                 for k in rows
             },
         }
-    bound = _paired_bound(named.open_loop(p_seed), n)
+    bound = paired_bound(named.open_loop(p_seed), n)
     names = ["open_loop", "paper", *extra]
     campaigns = {
         k: run.records["paired_open" if k == "open_loop" else f"paired_{k}"] for k in names
@@ -383,7 +383,7 @@ def _paired_stage(
     return {"n": n, "rows": rows, "mcnemar": tests, "success_bound": bound, **session}
 
 
-def _paired_bound(spec: TrialSpec, n: int) -> dict[str, Any]:
+def paired_bound(spec: TrialSpec, n: int) -> dict[str, Any]:
     """:func:`edgecut.sim.bound.success_bound` on the paired trials, at the paper's gain.
 
     With the simulator's search (:func:`edgecut.protocol.bound.simulator_search`); in a
