@@ -909,6 +909,11 @@ CASES = [
         "ablation --controllers paper,paper --out {tmp}/out",
         "--controllers",
     ),
+    case(
+        "ablation-versus-not-a-row",
+        "ablation --controllers paper,robust --versus memory --out {tmp}/out",
+        "--versus 'memory' is not a row of the table; expected one of paper, robust",
+    ),
     case("ablation-out-is-a-file", "ablation --out {tmp}/afile", "{tmp}/afile", AFILE),
     case(
         "ablation-out-holds-trials-without-resume",

@@ -83,8 +83,8 @@ class MemoryGains:
     n_coef: int = 2
     prior_std: float = 0.004
     segment_std: float = 0.0015
-    width: float = 0.002
-    caution: float = 1.0
+    width: float = 0.0
+    caution: float = 0.0
     stuck_step: float = 0.001
     torn_step: float = 0.001
     max_shift: float = 0.003
