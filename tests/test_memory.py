@@ -249,7 +249,7 @@ def _drive(ctl: ContactEstimator, n: int = 40) -> list[np.ndarray]:
 
 
 def test_the_estimator_backs_off_at_a_contact_and_remembers_it() -> None:
-    schedule, force = _pushing(10, 5.0)
+    schedule, force = _pushing(10, 10.0)
     ctl = ContactEstimator(schedule, force, EstimatorGains(tolerance=0.002, tolerance_step=0.001))
     ctl.begin_fruit()
     out = _drive(ctl)
@@ -269,6 +269,20 @@ def test_the_estimator_backs_off_at_a_contact_and_remembers_it() -> None:
     _drive(fresh)
     fresh.reset()
     assert fresh.estimate(0.3) == 0.0
+
+
+def test_a_one_tick_spike_is_no_contact() -> None:
+    schedule = RadialSchedule(START.position + [0.0, 0.06, -0.02], tool_point=[0.06, 0.0, -0.008])
+    d = schedule.direction(0.0, None, START.as_array())
+
+    def spike(state: RobotState) -> np.ndarray:
+        return d * (20.0 if state.stamp in (5, 9, 10) else 0.0)
+
+    ctl = ContactEstimator(schedule, spike, EstimatorGains(contact_ticks=3))
+    _drive(ctl)
+    assert ctl.events == [] and ctl.tolerance == pytest.approx(0.002)
+    with pytest.raises(InvalidValueError, match="contact_ticks must be an int >= 1"):
+        EstimatorGains(contact_ticks=0)
 
 
 def test_the_estimator_never_commands_a_nan_and_aborts_on_bad_efforts() -> None:

@@ -15,15 +15,18 @@ Per tick (continuous mode), with :math:`d(\phi)` the boundary normal
 (:class:`~edgecut.control.schedules.RadialSchedule`, positive toward the fruit's centre) and
 :math:`s` the blade's commanded offset along it:
 
-* **contact**: the estimated force along :math:`d` above ``contact_force`` (the peel
-  pushes the blade back toward the centre). A contact's onset records the point
-  :math:`(\phi, s)`, a point on the boundary;
+* **contact**: the estimated force along :math:`d` above ``contact_force`` for
+  ``contact_ticks`` ticks in a row (the peel pushes the blade back toward the centre; on
+  ``robust``'s trials of world-01 this force is 0.7 N at the median tick in the pulp, 6.2 N
+  at its 95th percentile, 3.3 N at the median tick in the peel: the default threshold is
+  the pulp's 95th percentile). A contact's onset records the point :math:`(\phi, s)`, a
+  point on the boundary;
 * **estimate**: the boundary's profile :math:`b(\phi) = \sum_j w_j P_j(2\phi - 1)` (the
   basis of :mod:`~edgecut.control.boundary_belief`), the Bayesian least-squares fit to every
   contact point of the fruit so far (the points of earlier segments with the segments'
   spread added to their noise), on a zero-mean Gaussian prior;
 * **tolerance**: :math:`\tau` starts each segment at ``tolerance`` and grows by
-  ``tolerance_step`` at each contact's onset, up to the gain;
+  ``tolerance_step`` at each contact's onset, up to ``max_tolerance``;
 * **plan**: :math:`s = \hat b(\phi) + \tau`, clamped to the gain; the offset moves toward it
   at most ``max_speed``.
 
@@ -66,23 +69,40 @@ class EstimatorGains:
         segment_std: Spread (m) of a segment's boundary about its fruit's, added to the
             noise of earlier segments' points.
         max_speed: Fastest the offset moves (m/s).
+        contact_ticks: Consecutive ticks above ``contact_force`` that make a contact (the
+            force estimate is noisy: one tick above it is not a collision).
+        max_tolerance: Largest tolerance (m): a blade held further from the boundary
+            than the fruit's left margin leaves the segment on the membrane.
     """
 
-    contact_force: float = 2.0
+    contact_force: float = 6.0
     tolerance: float = 0.002
-    tolerance_step: float = 0.001
+    tolerance_step: float = 0.0005
     n_coef: int = 2
     prior_std: float = 0.004
     point_std: float = 0.001
     segment_std: float = 0.002
     max_speed: float = 0.02
+    contact_ticks: int = 3
+    max_tolerance: float = 0.005
 
     def __post_init__(self) -> None:
         if isinstance(self.n_coef, bool) or not isinstance(self.n_coef, int):
             raise InvalidValueError(f"n_coef must be an int in 1..4; got {self.n_coef!r}")
         if not 1 <= self.n_coef <= 4:
             raise InvalidValueError(f"n_coef must be an int in 1..4; got {self.n_coef!r}")
-        for name in ("contact_force", "prior_std", "point_std", "segment_std", "max_speed"):
+        if isinstance(self.contact_ticks, bool) or not isinstance(self.contact_ticks, int):
+            raise InvalidValueError(
+                f"contact_ticks must be an int >= 1; got {self.contact_ticks!r}"
+            )
+        if self.contact_ticks < 1:
+            raise InvalidValueError(
+                f"contact_ticks must be an int >= 1; got {self.contact_ticks!r}"
+            )
+        for name in (
+            "contact_force", "prior_std", "point_std", "segment_std", "max_speed",
+            "max_tolerance",
+        ):  # fmt: skip
             object.__setattr__(self, name, check_positive(getattr(self, name), name))
         for name in ("tolerance", "tolerance_step"):
             value = check_positive(getattr(self, name), name, allow_zero=True)
@@ -168,6 +188,7 @@ class ContactEstimator:
         self.tolerance = self.gains.tolerance
         self._s = self._plan(0.0)
         self._in_contact = False
+        self._above = 0
         self._last_t: float | None = None
         self._bad_run = 0
         self.events: list[dict[str, Any]] = []
@@ -204,12 +225,13 @@ class ContactEstimator:
         self._bad_run = 0
         phase = float(phase)
         d = self._direction(phase, state, np.asarray(nominal, dtype=np.float64))
-        contact = float(force @ d) > self.gains.contact_force
+        self._above = self._above + 1 if float(force @ d) > self.gains.contact_force else 0
+        contact = self._above >= self.gains.contact_ticks
         if contact and not self._in_contact:
             self._new.append((phase, self._s))
             self._w = self._fit()
-            gain = self.schedule.gain
-            self.tolerance = min(self.tolerance + self.gains.tolerance_step, gain)
+            cap = min(self.gains.max_tolerance, self.schedule.gain)
+            self.tolerance = min(self.tolerance + self.gains.tolerance_step, cap)
             self.events.append(
                 {"t": float(state.t), "what": "contact", "phase": phase, "offset": self._s}
             )
