@@ -167,6 +167,8 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
     quick_run: Path,
 ) -> None:
     from edgecut.control import RadialSchedule
+    from edgecut.control.contact_estimator import ContactEstimator
+    from edgecut.control.memory import FruitMemory
     from edgecut.exceptions import UnknownNameError
     from edgecut.medium import MediumClassifier
     from edgecut.protocol import CONTROLLERS, make_controller
@@ -178,6 +180,11 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
         ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0], center=center)
         inner = getattr(ctl, "inner", ctl)
         assert isinstance(inner.schedule, RadialSchedule) == (spec.direction == "radial")
+        if spec.estimator is not None:  # the RoboNinja-style peer: no law, no classifier
+            assert isinstance(ctl, ContactEstimator) and ctl.name == name
+            assert ctl.gains == spec.estimator
+            continue
+        assert isinstance(ctl, FruitMemory) == (spec.memory is not None)
         assert ctl.name == name and inner.law == spec.law
         assert hasattr(ctl, "path_rate") == spec.recovery
         expected = {"pulp_belief": model.pulp_belief_, "half": 0.5}.get(
