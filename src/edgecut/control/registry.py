@@ -17,8 +17,10 @@ from typing import TYPE_CHECKING, Any, Literal
 import numpy as np
 
 from edgecut.config import Scenario
+from edgecut.control.contact_estimator import ContactEstimator, EstimatorGains
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.memory import FruitMemory, MemoryGains
 from edgecut.control.pi import PIGains
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
@@ -73,6 +75,12 @@ class ControllerSpec:
             direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
             0 leaves it off.
         pi: The gains of ``law="pi"``.
+        estimator: The settings of the RoboNinja-style peer
+            (:class:`~edgecut.control.contact_estimator.ContactEstimator`), which replaces
+            the law, the belief and the classifier; ``None`` for the others.
+        memory: The settings of a memory across the segments of a fruit
+            (:class:`~edgecut.control.memory.FruitMemory` around the law); ``None`` for
+            none.
     """
 
     name: str
@@ -86,6 +94,8 @@ class ControllerSpec:
     recovery: bool = False
     contact_gain: float = 0.0
     pi: PIGains | None = None
+    memory: MemoryGains | None = None
+    estimator: EstimatorGains | None = None
 
 
 ROBUST = ControllerSpec(
@@ -145,6 +155,15 @@ _ROBUST_ABLATION = (
         pi=dataclasses.replace(ROBUST.pi, end_cap=0.01),
     ),
 )
+
+MEMORY = dataclasses.replace(
+    ROBUST,
+    name="memory",
+    description="robust steered by a fruit-level belief about the boundary, learnt from the "
+    "fruit's earlier segments' corrections and outcomes (docs/control.md)",
+    memory=MemoryGains(),
+)
+"""The controller with memory: ``robust`` within a segment, a fruit's belief between them."""
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     c.name: c
@@ -239,6 +258,16 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             recovery=True,
         ),
         ROBUST,
+        MEMORY,
+        ControllerSpec(
+            "roboninja",
+            "a RoboNinja-style peer: the boundary estimated from contact events (force along "
+            "the boundary normal), followed at a tolerance that grows at each contact, the "
+            "estimate kept across a fruit's segments (docs/control.md)",
+            mode="continuous",
+            direction="radial",
+            estimator=EstimatorGains(),
+        ),
         ControllerSpec(
             "paper-continuous-contact",
             "the paper's law at every tick on the contact-aware belief",
@@ -299,7 +328,7 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery:
+) -> UncertaintyFeedback | PathRecovery | FruitMemory | ContactEstimator:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -329,6 +358,22 @@ def make_controller(
     """
     spec = name if isinstance(name, ControllerSpec) else controller_spec(name)
     name = spec.name
+    if spec.estimator is not None:
+        if center is None:
+            raise InvalidValueError(
+                f"controller {name!r} follows the boundary normal: pass center=(x, y, z) "
+                "(the scenario's fruit.center); got None"
+            )
+        return ContactEstimator(
+            RadialSchedule(
+                center,
+                gain=gain,
+                tool_point=PARING_KNIFE.edge_mid_in_tool if tool_point is None else tool_point,
+            ),
+            jacobian_force_estimate(arm if arm is not None else _pr2_arm()),
+            spec.estimator,
+            name=spec.name,
+        )
     model = MediumClassifier.from_dict(classifier)
     schedule: GainSchedule
     if spec.direction == "side_normal":
@@ -379,6 +424,8 @@ def make_controller(
     )
     if spec.recovery:
         return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
+    if spec.memory is not None:
+        return FruitMemory(ctl, spec.memory, name=spec.name)
     return ctl
 
 
