@@ -1,4 +1,4 @@
-"""A random TrialRecord for the store, import and fuzz tests (no simulator)."""
+"""Test factories: a random TrialRecord (no simulator), the tests' arc DMP, a toy classifier."""
 
 from __future__ import annotations
 
@@ -75,3 +75,14 @@ def arc_dmp(arm: Any) -> Any:
     poses[:, :3] = start.position + np.stack([0.05 * s, 0.10 * t / 3.0, -0.02 * s], axis=1)
     poses[:, 3:] = start.quaternion
     return CartesianDMP(20, scaling="robust").fit(t, poses)
+
+
+def toy_classifier(cls: Any = None) -> Any:
+    """A classifier fitted to random efforts, peel shifted by 0.8 (480 rows, 24 time indices)."""
+    from edgecut.medium import MediumClassifier
+
+    rng = np.random.default_rng(0)
+    y = np.where(rng.random(480) < 0.5, "peel", "pulp")
+    efforts = rng.normal(0.0, 1.0, (480, 7)) + (y == "peel")[:, None] * 0.8
+    model = (MediumClassifier if cls is None else cls)()
+    return model.fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)

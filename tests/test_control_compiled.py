@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _factories import toy_classifier
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -29,11 +30,7 @@ FORCE = jacobian_force_estimate(ARM)
 
 
 def _classifier(cls: type[MediumClassifier] = MediumClassifier) -> MediumClassifier:
-    rng = np.random.default_rng(0)
-    n = 480
-    y = np.where(rng.random(n) < 0.5, "peel", "pulp")
-    efforts = rng.normal(0.0, 1.0, (n, 7)) + (y == "peel")[:, None] * 0.8
-    return cls().fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)
+    return toy_classifier(cls)
 
 
 CLF = _classifier()

@@ -7,6 +7,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+from _factories import toy_classifier
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -15,7 +16,6 @@ from edgecut.control.boundary_belief import BoundaryBelief, basis, fit_profile
 from edgecut.control.contact_estimator import ContactEstimator, EstimatorGains
 from edgecut.control.memory import FruitMemory, MemoryGains
 from edgecut.exceptions import InvalidValueError, ShapeError
-from edgecut.medium import MediumClassifier
 from edgecut.robot import RobotState, pr2_right_arm
 from edgecut.trial import as_remembering
 
@@ -24,14 +24,7 @@ Q0 = np.array(ARM.posture)
 START = ARM.fk(Q0)
 
 
-def _classifier() -> MediumClassifier:
-    rng = np.random.default_rng(0)
-    y = np.where(rng.random(480) < 0.5, "peel", "pulp")
-    efforts = rng.normal(0.0, 1.0, (480, 7)) + (y == "peel")[:, None] * 0.8
-    return MediumClassifier().fit(np.column_stack([efforts, np.tile(np.arange(24), 20)]), y)
-
-
-CLF = _classifier()
+CLF = toy_classifier()
 GAINS = PIGains(
     back_gain=0.004, approach_gain=0.006, back_rate=0.02, approach_rate=0.01,
     entry_bias=0.002, entry_phase=0.1,
