@@ -22,6 +22,7 @@ from gymnasium import spaces
 
 from edgecut.config import Scenario, load_scenario
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.observation import OBSERVATION_NAMES, observation_bounds, observe
 from edgecut.control.registry import scenario_radial
 from edgecut.control.schedules import (
     GainSchedule,
@@ -41,32 +42,12 @@ from edgecut.trial import N_SNAPSHOTS, Decision, Mode, TrialRecord, TrialSteps, 
 
 __all__ = ["DIRECTIONS", "OBSERVATION_NAMES", "OUTCOMES", "ScoopEnv"]
 
-OBSERVATION_NAMES: tuple[str, ...] = (
-    *(f"effort_{j}" for j in range(7)),
-    "time_index",
-    "phase",
-    "offset_x",
-    "offset_y",
-    "offset_z",
-    "direction_x",
-    "direction_y",
-    "direction_z",
-    "contact",
-    "belief",
-)
-"""The observation's entries, in order (docs/gym.md)."""
 
 OUTCOMES = ("success", "stuck_in_peel", "segment_torn", "aborted")
 """The outcome kinds a trial ends in, the keys of ``rewards``."""
 
 DIRECTIONS = ("paper", "radial", "side_normal")
 """The gain schedules: the paper's two axes, the boundary normal, the knife's side normal."""
-
-CONTACT_LIMIT = 200.0
-"""|contact| (N) the observation holds; an estimate beyond it is clipped."""
-
-EFFORT_MARGIN = 2.0
-"""The observation's effort bounds: this many times each joint's effort limit."""
 
 
 def _scenario(scenario: Scenario | str | Path | None) -> Scenario:
@@ -210,9 +191,7 @@ class ScoopEnv(gymnasium.Env[np.ndarray, np.ndarray]):
         # uses its own MjData, never the simulator's).
         self._force = jacobian_force_estimate(pr2_right_arm())
         self._n_path = int(math.ceil(float(self.dmp.tau_) / self.robot.control_dt - 1e-9))
-        limit = EFFORT_MARGIN * np.asarray(self.robot.arm.effort_limit, dtype=np.float64)
-        low = np.concatenate([-limit, [0, 0], -np.ones(6), [-CONTACT_LIMIT, 0]])
-        high = np.concatenate([limit, [N_SNAPSHOTS - 1, 1], np.ones(6), [CONTACT_LIMIT, 1]])
+        low, high = observation_bounds(self.robot.arm.effort_limit)
         self._low, self._high = low, high
         self.observation_space = spaces.Box(low, high, dtype=np.float64)
         self.action_space = spaces.Box(-1.0, 1.0, self.correction.shape, dtype=np.float64)
@@ -240,17 +219,18 @@ class ScoopEnv(gymnasium.Env[np.ndarray, np.ndarray]):
             belief = 0.5
         else:
             belief = self._belief = float(self.classifier.proba_one(state.effort, time_index))
-        obs = np.empty(len(OBSERVATION_NAMES))
-        obs[:7] = state.effort
-        obs[7] = time_index
-        obs[8] = phase
-        obs[9:12] = self.correction.offset
-        obs[9:12] /= self.correction.schedule.gain
-        obs[12:15] = d
-        obs[15] = contact if math.isfinite(contact) else 0.0
-        obs[16] = belief
-        np.minimum(obs, self._high, out=obs)
-        return np.maximum(obs, self._low, out=obs)
+        return observe(
+            state.effort,
+            time_index,
+            phase,
+            self.correction.offset,
+            self.correction.schedule.gain,
+            d,
+            contact,
+            belief,
+            self._low,
+            self._high,
+        )
 
     def _info(self, decision: Decision) -> dict[str, Any]:
         return {
