@@ -166,7 +166,7 @@ def test_demo_fit_dmp_and_run_from_the_command_line(tmp_path: Path) -> None:
 def test_every_named_controller_builds_and_unknown_names_list_the_known(
     quick_run: Path,
 ) -> None:
-    from edgecut.control import RadialSchedule
+    from edgecut.control import PolicyController, RadialSchedule
     from edgecut.exceptions import UnknownNameError
     from edgecut.medium import MediumClassifier
     from edgecut.protocol import CONTROLLERS, make_controller
@@ -178,6 +178,9 @@ def test_every_named_controller_builds_and_unknown_names_list_the_known(
         ctl = make_controller(name, model.to_dict(), [0.0, 1.0, 0.0], center=center)
         inner = getattr(ctl, "inner", ctl)
         assert isinstance(inner.schedule, RadialSchedule) == (spec.direction == "radial")
+        if spec.law == "policy":  # a learned policy (tests/test_policy.py)
+            assert isinstance(ctl, PolicyController) and ctl.name == name
+            continue
         assert ctl.name == name and inner.law == spec.law
         assert hasattr(ctl, "path_rate") == spec.recovery
         expected = {"pulp_belief": model.pulp_belief_, "half": 0.5}.get(

@@ -32,7 +32,8 @@ CONTROLLER_NAMES = (
     "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
     "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
     "paper-contact-radial-recover, robust, paper-continuous-contact, servo-contact, "
-    "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped"
+    "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped, "
+    "ars"
 )
 """The names of edgecut.control.CONTROLLERS for --help, without importing the registry at
 startup (tests/test_protocol.py checks the two agree)."""

@@ -19,7 +19,9 @@ import numpy as np
 from edgecut.config import Scenario
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.learned import PolicyController
 from edgecut.control.pi import PIGains
+from edgecut.control.policy import shipped_policy
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
     GainSchedule,
@@ -56,8 +58,10 @@ class ControllerSpec:
         name: The name (``--controller``).
         description: One line for ``--help`` and the report.
         mode: Trial mode, ``"paper"`` (24 segments) or ``"continuous"`` (every tick).
-        law: ``"proportional"`` (the paper's), ``"integral"`` (boundary servo) or ``"pi"``
-            (the asymmetric PI law of :mod:`edgecut.control.pi`, with ``pi``).
+        law: ``"proportional"`` (the paper's), ``"integral"`` (boundary servo), ``"pi"``
+            (the asymmetric PI law of :mod:`edgecut.control.pi`, with ``pi``) or
+            ``"policy"`` (a learned policy, :class:`~edgecut.control.PolicyController`,
+            with ``policy``).
         rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
         direction: ``"paper"`` (toward the centre, then up), ``"side_normal"`` or
@@ -73,12 +77,14 @@ class ControllerSpec:
             direction (the contact-aware belief of :class:`~edgecut.control.UncertaintyFeedback`);
             0 leaves it off.
         pi: The gains of ``law="pi"``.
+        policy: ``law="policy"``'s policy file: a file name in ``edgecut/control/policies/``
+            (the shipped ones, :func:`shipped_policy`) or a path.
     """
 
     name: str
     description: str
     mode: Mode = "paper"
-    law: Literal["proportional", "integral", "pi"] = "proportional"
+    law: Literal["proportional", "integral", "pi", "policy"] = "proportional"
     rate: float | None = None
     filter_time_constant: float | None = None
     direction: Literal["paper", "side_normal", "radial"] = "paper"
@@ -86,6 +92,7 @@ class ControllerSpec:
     recovery: bool = False
     contact_gain: float = 0.0
     pi: PIGains | None = None
+    policy: str | None = None
 
 
 ROBUST = ControllerSpec(
@@ -256,6 +263,15 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             contact_gain=0.5,
         ),
         *_ROBUST_ABLATION,
+        ControllerSpec(
+            "ars",
+            "a linear policy on edgecut/Scoop-v0's observation along the boundary normal, "
+            "one correction per segment, learned by augmented random search on the "
+            "posterior ensemble (edgecut learn; docs/control.md)",
+            direction="radial",
+            law="policy",
+            policy="ars.json",
+        ),
     )
 }
 """The controllers :func:`make_controller` builds, by name."""
@@ -299,7 +315,7 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery:
+) -> UncertaintyFeedback | PathRecovery | PolicyController:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -325,7 +341,9 @@ def make_controller(
 
     Raises:
         UnknownNameError: If ``name`` is not a controller; the message lists those there are.
-        InvalidValueError: If a radial controller is asked for without ``center``.
+        InvalidValueError: If a radial controller is asked for without ``center``, or a
+            policy's direction is not its spec's.
+        ModelFileError: If a learned controller's policy file is bad.
     """
     spec = name if isinstance(name, ControllerSpec) else controller_spec(name)
     name = spec.name
@@ -346,6 +364,8 @@ def make_controller(
         )
     else:
         schedule = TwoPhaseSchedule.paper(toward_center, gain=gain, switch=switch)
+    if spec.law == "policy":
+        return _policy_controller(spec, model, schedule, arm)
     belief_filter = None
     if spec.filter_time_constant is not None:
         step = control_dt if spec.mode == "continuous" else 1.0
@@ -380,6 +400,32 @@ def make_controller(
     if spec.recovery:
         return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
     return ctl
+
+
+def _policy_controller(
+    spec: ControllerSpec, model: MediumClassifier, schedule: GainSchedule, arm: ArmModel | None
+) -> PolicyController:
+    """``law="policy"``: the spec's policy file on the schedule its direction names."""
+    if spec.policy is None or spec.mode != "paper":
+        raise InvalidValueError(
+            f"controller {spec.name!r} has law='policy': it needs policy=FILE and "
+            f"mode='paper'; got policy={spec.policy!r}, mode={spec.mode!r}"
+        )
+    policy = shipped_policy(spec.policy)
+    if policy.direction != spec.direction:
+        raise InvalidValueError(
+            f"controller {spec.name!r} corrects along {spec.direction!r}, but its policy "
+            f"{spec.policy!r} was trained along {policy.direction!r}"
+        )
+    robot_arm = arm if arm is not None else _pr2_arm()
+    return PolicyController(
+        policy,
+        model,
+        schedule,
+        jacobian_force_estimate(robot_arm),
+        robot_arm.effort_limit,
+        name=spec.name,
+    )
 
 
 def paper_controller(
