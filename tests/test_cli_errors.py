@@ -929,6 +929,28 @@ CASES = [
     ),
     case("ablation-trials-zero", "ablation --trials 0", "--trials", usage=True),
     case(
+        "learn-top-exceeds-directions",
+        "learn --directions 2 --top 3 --out {tmp}/out",
+        "--top 3 exceeds --directions 2",
+    ),
+    case("learn-init-unknown", "learn --init random --out {tmp}/out", "--init"),
+    case("learn-step-size-zero", "learn --step-size 0 --out {tmp}/out", "--step-size"),
+    case("learn-noise-negative", "learn --noise -1 --out {tmp}/out", "--noise"),
+    case("learn-out-is-a-file", "learn --out {tmp}/afile", "{tmp}/afile", AFILE),
+    case(
+        "learn-worlds-missing",
+        "learn --worlds {tmp}/missing.toml --out {tmp}/out",
+        "{tmp}/missing.toml",
+    ),
+    case(
+        "learn-worlds-folder-without-worlds",
+        "learn --worlds {tmp}/adir --out {tmp}/out",
+        "{tmp}/adir",
+        ADIR,
+    ),
+    case("learn-iterations-zero", "learn --iterations 0", "--iterations", usage=True),
+    case("learn-workers-zero", "learn --workers 0", "--workers", usage=True),
+    case(
         "ablation-segments-per-fruit-negative",
         "ablation --segments-per-fruit -1 --out {tmp}/out",
         "--segments-per-fruit must be in 1..12",

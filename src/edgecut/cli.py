@@ -3,8 +3,8 @@
 The commands live in :mod:`edgecut._cli` by subject: ``protocol`` (``reproduce``,
 ``report``), ``steps`` (``demo``, ``fit-dmp``, ``collect``, ``train``, ``evaluate``,
 ``run``), ``bags`` (``export``, ``import``), ``studies`` (``ablation``, ``ensemble``),
-``calibrate``, ``info`` and ``arm`` (``serve-sim``); each imports the library when it runs,
-so that ``edgecut --help`` stays fast.
+``learn``, ``calibrate``, ``info`` and ``arm`` (``serve-sim``); each imports the library
+when it runs, so that ``edgecut --help`` stays fast.
 
 Every command checks its arguments before any work (:mod:`edgecut._cli`); every
 error a user can cause is one line on stderr, ``edgecut: error: ...``, naming the flag or
@@ -27,6 +27,7 @@ from edgecut import _cli as chk
 from edgecut._cli import arm, bags, protocol, steps, studies
 from edgecut._cli.calibrate import calibrate_command
 from edgecut._cli.info import info_command
+from edgecut._cli.learn import learn_command
 from edgecut._version import __version__
 
 app = typer.Typer(
@@ -72,6 +73,7 @@ COMMANDS: tuple[tuple[str, Callable[..., Any]], ...] = (
     ("import", bags.import_command),
     ("ablation", studies.ablation_command),
     ("ensemble", studies.ensemble_command),
+    ("learn", learn_command),
     ("info", info_command),
     ("calibrate", calibrate_command),
 )
