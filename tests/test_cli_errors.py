@@ -936,6 +936,7 @@ CASES = [
     case("learn-init-unknown", "learn --init random --out {tmp}/out", "--init"),
     case("learn-step-size-zero", "learn --step-size 0 --out {tmp}/out", "--step-size"),
     case("learn-noise-negative", "learn --noise -1 --out {tmp}/out", "--noise"),
+    case("learn-torn-reward-too-low", "learn --torn-reward -20 --out {tmp}/out", "--torn-reward"),
     case("learn-out-is-a-file", "learn --out {tmp}/afile", "{tmp}/afile", AFILE),
     case(
         "learn-worlds-missing",

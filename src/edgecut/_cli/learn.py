@@ -17,12 +17,16 @@ from edgecut._cli.paths import output_dir
 __all__ = ["learn_command"]
 
 
-def _check(top: int | None, directions: int, step_size: float, noise: float) -> None:
+def _check(
+    top: int | None, directions: int, step_size: float, noise: float, torn_reward: float
+) -> None:
     if top is not None and top > directions:
         raise CliError(f"--top {top} exceeds --directions {directions}; expected 1..{directions}")
     for flag, value in (("--step-size", step_size), ("--noise", noise)):
         if not 0.0 < value <= 10.0:
             raise CliError(f"{flag} must be in (0, 10]; got {value!r}")
+    if not -10.0 <= torn_reward <= 1.0:
+        raise CliError(f"--torn-reward must be in [-10, 1]; got {torn_reward!r}")
 
 
 def learn_command(
@@ -57,6 +61,11 @@ def learn_command(
     init: str = typer.Option(
         "paper", "--init", help="Start from 'paper' (the paper's law) or 'zero' (open loop)."
     ),
+    torn_reward: float = typer.Option(
+        0.0,
+        "--torn-reward",
+        help="Reward of a trial that tears the segment (a success is 1, any other failure 0).",
+    ),
     seed: int = typer.Option(0, "--seed", min=0, help="Seed of the directions and fruits."),
     workers: int = typer.Option(2, "--workers", "-j", min=1, help="Local worker processes."),
     quick: bool = typer.Option(
@@ -68,16 +77,16 @@ def learn_command(
     Trains each world's classifier by the paper's protocol (OUT/worlds/<name>), then runs
     ARS (Mania, Guy & Recht 2018) on the policy u = clip(b + w . z) of the normalised
     observation, along the boundary normal, one correction per segment; the reward is a
-    trial's success. Writes OUT/policy.json (load it with --controller ars after copying it
-    to src/edgecut/control/policies/ars.json) and OUT/log.json (the learning curve). The
-    result is the same for any --workers.
+    trial's success (and --torn-reward for a torn segment). Writes OUT/policy.json (load
+    it with --controller ars after copying it to src/edgecut/control/policies/ars.json)
+    and OUT/log.json (the learning curve). The result is the same for any --workers.
 
     Example:
         edgecut learn --iterations 2 --directions 2 --episodes 2 --quick --out out/learn
     """
     if init not in ("paper", "zero"):
         raise CliError(f"--init must be 'paper' or 'zero'; got {init!r}")
-    _check(top, directions, step_size, noise)
+    _check(top, directions, step_size, noise, torn_reward)
     output_dir(out, "--out")
     if (out / "policy.json").is_dir():
         raise CliError(f"--out {quoted(out)}: policy.json is a folder; expected a file or none")
@@ -107,6 +116,7 @@ def learn_command(
         eval_episodes=eval_episodes,
         eval_every=eval_every,
         init=init,
+        rewards={"segment_torn": torn_reward} if torn_reward else None,
     )
     console = Console(stderr=True)
 
@@ -119,6 +129,7 @@ def learn_command(
         *([f"--top {top}"] if top is not None else []),
         f"--episodes {episodes} --step-size {step_size:g} --noise {noise:g}",
         f"--eval-episodes {eval_episodes} --eval-every {eval_every} --init {init}",
+        *([f"--torn-reward {torn_reward:g}"] if torn_reward else []),
         f"--seed {seed}",
         *(["--quick"] if quick else []),
     ]
