@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -164,3 +166,13 @@ def test_edgecut_learn_quick_is_the_same_on_one_worker_and_two(tmp_path: Path) -
         "--step-size 0.02 --noise 0.05 --eval-episodes 2 --eval-every 1 --init paper --seed 3 "
         "--quick"
     )
+
+
+def test_importing_the_learner_loads_neither_torch_nor_gymnasium() -> None:
+    code = (
+        "import sys, edgecut.learn, edgecut.control; "
+        "print(sorted({m.split('.')[0] for m in sys.modules} & "
+        "{'torch', 'stable_baselines3', 'gymnasium'}))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"

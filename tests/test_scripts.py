@@ -164,3 +164,40 @@ def test_the_ablation_and_ensemble_table_scripts_are_the_commands(
     assert out == ensemble_markdown(load_ensemble(rows)) + "\n"
     out = run_script("ablation.py", "--help", capsys=capsys, monkeypatch=monkeypatch)
     assert "Usage: edgecut ablation" in out
+
+
+def test_the_learning_curve_script_draws_a_log(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``plot_learning_curve.py`` on a two-iteration log of ``edgecut learn``'s shape."""
+    point = {"reward": 0.5, "success": 0.5, "torn": 0.0, "n": 4}
+    log = {
+        "curve": [
+            {"iteration": 0, "train": point, "eval": point, "episodes": 6, "seconds": 1.0},
+            {"iteration": 1, "train": point, "episodes": 14, "seconds": 2.0},
+        ]
+    }
+    (tmp_path / "log.json").write_text(json.dumps(log))
+    out = run_script(
+        "plot_learning_curve.py",
+        str(tmp_path / "log.json"),
+        str(tmp_path / "curve.png"),
+        capsys=capsys,
+        monkeypatch=monkeypatch,
+    )
+    assert "iteration 0: held-out success 2/4" in out
+    assert (tmp_path / "curve.png").stat().st_size > 0
+
+
+def test_the_paired_test_script_pairs_two_stores_by_seed(
+    store: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """``paired_test.py`` on a store against itself: no discordant pair, p = 1."""
+    out = run_script(
+        "paired_test.py",
+        str(store / "store"),
+        str(store / "store"),
+        capsys=capsys,
+        monkeypatch=monkeypatch,
+    )
+    assert "paired on 12 fruits: b = 0" in out and "c = 0" in out and "p = 1" in out
