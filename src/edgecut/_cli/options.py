@@ -33,7 +33,8 @@ CONTROLLER_NAMES = (
     "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
     "paper-contact-radial-recover, robust, memory, roboninja, paper-continuous-contact, "
     "servo-contact, "
-    "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped"
+    "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped, "
+    "ars"
 )
 """The names of edgecut.control.CONTROLLERS for --help, without importing the registry at
 startup (tests/test_protocol.py checks the two agree)."""

@@ -20,8 +20,10 @@ from edgecut.config import Scenario
 from edgecut.control.contact_estimator import ContactEstimator, EstimatorGains
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.force import jacobian_force_estimate
+from edgecut.control.learned import PolicyController
 from edgecut.control.memory import FruitMemory, MemoryGains
 from edgecut.control.pi import PIGains
+from edgecut.control.policy import shipped_policy
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
     GainSchedule,
@@ -58,8 +60,10 @@ class ControllerSpec:
         name: The name (``--controller``).
         description: One line for ``--help`` and the report.
         mode: Trial mode, ``"paper"`` (24 segments) or ``"continuous"`` (every tick).
-        law: ``"proportional"`` (the paper's), ``"integral"`` (boundary servo) or ``"pi"``
-            (the asymmetric PI law of :mod:`edgecut.control.pi`, with ``pi``).
+        law: ``"proportional"`` (the paper's), ``"integral"`` (boundary servo), ``"pi"``
+            (the asymmetric PI law of :mod:`edgecut.control.pi`, with ``pi``) or
+            ``"policy"`` (a learned policy, :class:`~edgecut.control.PolicyController`,
+            with ``policy``).
         rate: Integral law's speed ``r`` (m/s) at ``p = 1``.
         filter_time_constant: Log-odds filter time constant (s); ``None`` for the raw belief.
         direction: ``"paper"`` (toward the centre, then up), ``"side_normal"`` or
@@ -81,12 +85,14 @@ class ControllerSpec:
         memory: The settings of a memory across the segments of a fruit
             (:class:`~edgecut.control.memory.FruitMemory` around the law); ``None`` for
             none.
+        policy: ``law="policy"``'s policy file: a file name in ``edgecut/control/policies/``
+            (the shipped ones, :func:`shipped_policy`) or a path.
     """
 
     name: str
     description: str
     mode: Mode = "paper"
-    law: Literal["proportional", "integral", "pi"] = "proportional"
+    law: Literal["proportional", "integral", "pi", "policy"] = "proportional"
     rate: float | None = None
     filter_time_constant: float | None = None
     direction: Literal["paper", "side_normal", "radial"] = "paper"
@@ -96,6 +102,7 @@ class ControllerSpec:
     pi: PIGains | None = None
     memory: MemoryGains | None = None
     estimator: EstimatorGains | None = None
+    policy: str | None = None
 
 
 ROBUST = ControllerSpec(
@@ -285,6 +292,15 @@ CONTROLLERS: dict[str, ControllerSpec] = {
             contact_gain=0.5,
         ),
         *_ROBUST_ABLATION,
+        ControllerSpec(
+            "ars",
+            "a linear policy on edgecut/Scoop-v0's observation along the boundary normal, "
+            "one correction per segment, learned by augmented random search on the "
+            "posterior ensemble (edgecut learn; docs/control.md)",
+            direction="radial",
+            law="policy",
+            policy="ars.json",
+        ),
     )
 }
 """The controllers :func:`make_controller` builds, by name."""
@@ -328,7 +344,7 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery | FruitMemory | ContactEstimator:
+) -> UncertaintyFeedback | PathRecovery | FruitMemory | ContactEstimator | PolicyController:
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -354,7 +370,9 @@ def make_controller(
 
     Raises:
         UnknownNameError: If ``name`` is not a controller; the message lists those there are.
-        InvalidValueError: If a radial controller is asked for without ``center``.
+        InvalidValueError: If a radial controller is asked for without ``center``, or a
+            policy's direction is not its spec's.
+        ModelFileError: If a learned controller's policy file is bad.
     """
     spec = name if isinstance(name, ControllerSpec) else controller_spec(name)
     name = spec.name
@@ -391,6 +409,8 @@ def make_controller(
         )
     else:
         schedule = TwoPhaseSchedule.paper(toward_center, gain=gain, switch=switch)
+    if spec.law == "policy":
+        return _policy_controller(spec, model, schedule, arm)
     belief_filter = None
     if spec.filter_time_constant is not None:
         step = control_dt if spec.mode == "continuous" else 1.0
@@ -427,6 +447,32 @@ def make_controller(
     if spec.memory is not None:
         return FruitMemory(ctl, spec.memory, name=spec.name)
     return ctl
+
+
+def _policy_controller(
+    spec: ControllerSpec, model: MediumClassifier, schedule: GainSchedule, arm: ArmModel | None
+) -> PolicyController:
+    """``law="policy"``: the spec's policy file on the schedule its direction names."""
+    if spec.policy is None or spec.mode != "paper":
+        raise InvalidValueError(
+            f"controller {spec.name!r} has law='policy': it needs policy=FILE and "
+            f"mode='paper'; got policy={spec.policy!r}, mode={spec.mode!r}"
+        )
+    policy = shipped_policy(spec.policy)
+    if policy.direction != spec.direction:
+        raise InvalidValueError(
+            f"controller {spec.name!r} corrects along {spec.direction!r}, but its policy "
+            f"{spec.policy!r} was trained along {policy.direction!r}"
+        )
+    robot_arm = arm if arm is not None else _pr2_arm()
+    return PolicyController(
+        policy,
+        model,
+        schedule,
+        jacobian_force_estimate(robot_arm),
+        robot_arm.effort_limit,
+        name=spec.name,
+    )
 
 
 def paper_controller(
