@@ -19,10 +19,23 @@ Two checks of an emulator out of sample (Bastos & O'Hagan, "Diagnostics for Gaus
 process emulators", Technometrics 2009): :meth:`Emulator.loo_check`, the closed-form
 leave-one-out predictive at the fitted hyperparameters, and :meth:`Emulator.holdout_check`
 on simulations it was not trained on (the next wave's).
+
+The leave-one-out check is optimistic where it matters: with 64 simulations in 13-17
+dimensions every new point is far from every training point, and the next wave looks only
+where the statistics come near the observed ones, a region that holds a few of the earlier
+simulations (docs/calibration.md measures it). So an emulator's variance is corrected out of
+sample (:func:`holdout_inflation`): the factor by which its latent variance must grow for
+the next wave's standardised errors to have a mean square of 1 (Bastos & O'Hagan 2009's
+diagnostic, turned into the correction they suggest when it fails), estimated on the
+simulations it did not see, and carried into the implausibility, the nested waves and the
+likelihood (:meth:`Emulator.inflated`). History matching treats the emulator's variance as
+a judgement to be checked and revised on new runs (Vernon, Goldstein & Bower 2010, §5;
+Andrianakis et al. 2015's validation of each wave's emulators on runs held out of them).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -36,6 +49,7 @@ from edgecut.exceptions import InvalidValueError
 __all__ = [
     "CUTOFF",
     "Emulator",
+    "holdout_inflation",
     "emulated_loglik",
     "NoiseModel",
     "gaussian_loglik",
@@ -90,6 +104,7 @@ class Emulator:
         self._gps: list[Any] = []
         self._white: list[float] = []
         self._fast: dict[int, tuple[Any, ...]] = {}
+        self._inflation = np.ones(y.shape[1])
         for j in range(y.shape[1]):
             keep = np.isfinite(y[:, j])
             if keep.sum() < 3:
@@ -130,12 +145,43 @@ class Emulator:
         """(k,) the simulator noise each emulator learned (its white-noise variance)."""
         return np.array(self._white)
 
+    @property
+    def inflation(self) -> np.ndarray:
+        """(k,) the factors on the latent variance (1: the variance as fitted)."""
+        return self._inflation.copy()
+
+    def inflated(self, factor: np.ndarray | Sequence[float]) -> Emulator:
+        """This emulator with its latent variance multiplied by ``factor`` (k,), each >= 1.
+
+        The fitted GPs are shared, not refitted; the factors replace any this emulator had
+        (they multiply the variance as fitted). :func:`holdout_inflation` estimates them.
+
+        Raises:
+            InvalidValueError: If ``factor`` is not ``k`` finite numbers >= 1.
+        """
+        f = np.asarray(factor, dtype=np.float64)
+        k = len(self.names)
+        if f.shape != (k,) or not np.all(np.isfinite(f)) or np.any(f < 1.0):
+            raise InvalidValueError(
+                f"factor must be {k} finite numbers >= 1 (one per statistic); got "
+                f"{np.array2string(np.atleast_1d(f), precision=4)}"
+            )
+        out = copy.copy(self)
+        out._inflation = f.copy()
+        return out
+
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(mean, var)``, each (m, k): the latent function's mean and variance at ``x``.
 
         ``var`` excludes the learned white noise: it is what the emulator does not know,
-        not what the simulator's randomness adds (the :class:`NoiseModel` counts that).
+        not what the simulator's randomness adds (the :class:`NoiseModel` counts that). It
+        is the fitted variance times :attr:`inflation`.
         """
+        means, vars_ = self._predict_fitted(x)
+        return means, vars_ * self._inflation
+
+    def _predict_fitted(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` at the fitted variance (no inflation)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         means = np.empty((x.shape[0], len(self._gps)))
         vars_ = np.empty_like(means)
@@ -202,21 +248,14 @@ class Emulator:
 
         ``z = (y - E[f]) / sqrt(Var_em + white)`` at points the emulator was not trained on
         (the next wave's simulations): the variance of a new simulation, the latent
-        function's plus the simulator noise the emulator learned. NaN values are left out,
-        and so is a statistic left with none.
+        function's (times :attr:`inflation`) plus the simulator noise the emulator learned.
+        NaN values are left out, and so is a statistic left with none.
 
         Args:
             x_new: (m, d) unit points.
             y_new: (m, k) their simulated statistics.
         """
-        x_new = np.atleast_2d(np.asarray(x_new, dtype=np.float64))
-        y_new = np.atleast_2d(np.asarray(y_new, dtype=np.float64))
-        k = len(self.names)
-        if x_new.shape[1] != self.dim or y_new.shape != (x_new.shape[0], k):
-            raise InvalidValueError(
-                f"x_new must be (m, {self.dim}) and y_new (m, {k}); got {x_new.shape} and "
-                f"{y_new.shape}"
-            )
+        x_new, y_new = self._check_new(x_new, y_new)
         mean, var = self.predict(x_new)
         z = (y_new - mean) / np.sqrt(var + self.noise_var)
         out = {}
@@ -225,6 +264,60 @@ class Emulator:
             if gp is not None and ok.any():
                 out[self.names[j]] = z_summary(z[ok, j])
         return out
+
+    def _check_new(self, x_new: np.ndarray, y_new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        x_new = np.atleast_2d(np.asarray(x_new, dtype=np.float64))
+        y_new = np.atleast_2d(np.asarray(y_new, dtype=np.float64))
+        k = len(self.names)
+        if x_new.shape[1] != self.dim or y_new.shape != (x_new.shape[0], k):
+            raise InvalidValueError(
+                f"x_new must be (m, {self.dim}) and y_new (m, {k}); got {x_new.shape} and "
+                f"{y_new.shape}"
+            )
+        return x_new, y_new
+
+
+MAX_INFLATION = 1e6
+"""The largest variance factor :func:`holdout_inflation` gives."""
+
+
+def holdout_inflation(emulator: Emulator, x_new: np.ndarray, y_new: np.ndarray) -> np.ndarray:
+    """(k,) per statistic, the factor on the fitted latent variance that new simulations ask.
+
+    The smallest ``c >= 1`` with ``mean((y - E[f])² / (c Var_em + white)) <= 1`` over the
+    simulations ``(x_new, y_new)`` the emulator was not trained on: the mean squared
+    standardised error of Bastos & O'Hagan ("Diagnostics for Gaussian process emulators",
+    Technometrics 2009), brought to its expectation by scaling what the emulator does not
+    know (the latent variance), not the simulator's own noise (``white``). It is never
+    below 1 (an emulator is never made surer than it was fitted), 1 for a statistic without
+    an emulator or without a finite value, at most :data:`MAX_INFLATION`. The root of the
+    decreasing ``c -> mean(...) - 1`` is found by Brent's method.
+
+    Raises:
+        InvalidValueError: If ``x_new`` or ``y_new`` have other shapes than the emulator's.
+    """
+    from scipy.optimize import brentq
+
+    x_new, y_new = emulator._check_new(x_new, y_new)
+    mean, var = emulator._predict_fitted(x_new)
+    white = emulator.noise_var
+    out = np.ones(len(emulator.names))
+    for j, gp in enumerate(emulator._gps):
+        ok = np.isfinite(y_new[:, j])
+        if gp is None or not ok.any():
+            continue
+        e2, v, w = (y_new[ok, j] - mean[ok, j]) ** 2, var[ok, j], white[j]
+
+        def excess(c: float, e2: np.ndarray = e2, v: np.ndarray = v, w: float = w) -> float:
+            return float(np.mean(e2 / (c * v + w))) - 1.0
+
+        if excess(1.0) <= 0.0:
+            continue
+        if excess(MAX_INFLATION) >= 0.0:
+            out[j] = MAX_INFLATION
+            continue
+        out[j] = float(brentq(excess, 1.0, MAX_INFLATION, xtol=1e-10, rtol=1e-10))
+    return out
 
 
 def z_summary(z: np.ndarray) -> dict[str, float]:

@@ -6,10 +6,18 @@ once stays out; Vernon, Goldstein & Bower 2010; Andrianakis et al. 2015), refits
 model's emulator on all of its simulations, and measures the emulator out of sample twice:
 its leave-one-out check on the training points, and, from the second wave, the prediction
 of the new wave's simulations by the previous wave's emulator before it saw them.
+
+That prediction also corrects the previous emulator (:func:`advance`): its latent
+variance is inflated by the factor the new simulations ask
+(:func:`~edgecut.calibrate.emulate.holdout_inflation`), for every later use (the nested
+waves' truncation, the posterior), and the new emulator, which has no held-out wave yet,
+carries the same factor until the next wave measures its own. :func:`rebuild_waves` does
+the same from stored simulations, without simulating.
 """
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,7 +25,7 @@ from typing import Any
 
 import numpy as np
 
-from edgecut.calibrate.emulate import CUTOFF, Emulator, not_ruled_out
+from edgecut.calibrate.emulate import CUTOFF, Emulator, holdout_inflation, not_ruled_out
 from edgecut.calibrate.noise import NoiseModel
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.runner import Runner
@@ -25,7 +33,14 @@ from edgecut.calibrate.simulate import SimulationTask, vector
 from edgecut.config import Scenario
 from edgecut.exceptions import ConfigError, EdgecutError
 
-__all__ = ["HistoryMatch", "history_match", "valid_points", "validator"]
+__all__ = [
+    "HistoryMatch",
+    "advance",
+    "history_match",
+    "rebuild_waves",
+    "valid_points",
+    "validator",
+]
 
 
 def validator(priors: Priors, scenario: Scenario, model: str) -> Callable[[np.ndarray], bool]:
@@ -74,6 +89,110 @@ class HistoryMatch:
     alive: list[str] = field(default_factory=list)
 
 
+def advance(
+    emulators: list[Emulator],
+    x: np.ndarray,
+    y: np.ndarray,
+    new: np.ndarray,
+    names: list[str],
+    *,
+    seed: int,
+    restarts: int,
+    inflate: bool = True,
+) -> dict[str, Any]:
+    """One wave's emulator fitted on all ``(x, y)``, appended to ``emulators``; its checks.
+
+    ``new`` (n,) marks the rows of ``x`` this wave simulated. With earlier emulators, the
+    last of them predicts those rows before they train anything: ``held_out_check`` (the
+    emulator as the waves used it, its variance inflated as it was) and
+    ``held_out_check_fitted`` (at its fitted variance). With ``inflate``, that emulator is
+    then replaced by itself inflated by the factor these rows ask (``inflation``:
+    :func:`~edgecut.calibrate.emulate.holdout_inflation`, out of sample for it), and the
+    new emulator carries the same factor (the latest one measured; 1 at the first wave).
+    Without ``inflate``, every emulator keeps its fitted variance (the method before).
+
+    Returns:
+        The checks, by name, and ``loo_check``: the new emulator's leave-one-out summary.
+    """
+    new = np.asarray(new, dtype=bool)
+    if new.shape != (len(x),) or not new.any():
+        raise EdgecutError(
+            f"new must mark this wave's rows of x ({len(x)} of them, at least one); got "
+            f"shape {new.shape} with {int(new.sum())} marked"
+        )
+    checks: dict[str, Any] = {}
+    carried = np.ones(len(names))
+    if emulators:
+        prev = emulators[-1]
+        checks["held_out_check"] = prev.holdout_check(x[new], y[new])
+        fitted = prev.inflated(np.ones(len(names)))
+        checks["held_out_check_fitted"] = fitted.holdout_check(x[new], y[new])
+        if inflate:
+            carried = holdout_inflation(prev, x[new], y[new])
+            emulators[-1] = prev.inflated(carried)
+            checks["inflation"] = dict(zip(names, carried.tolist(), strict=True))
+    em = Emulator(x, y, names, seed=seed, restarts=restarts)
+    emulators.append(em.inflated(carried))
+    checks["loo_check"] = em.loo_check()
+    return checks
+
+
+def rebuild_waves(
+    sims: list[dict],
+    names: list[str],
+    *,
+    seed: int,
+    restarts: int,
+    inflate: bool = True,
+) -> tuple[list[Emulator], list[dict[str, Any]]]:
+    """Each wave's emulator and checks from stored simulations, as :func:`history_match`.
+
+    ``sims`` are one model's stored simulations (``meta["wave"]``, ``meta["u"]``,
+    ``result``); wave ``w``'s emulator is fitted on the waves up to ``w`` with the seed
+    ``seed + w``, as the calibration fitted it, and checked and corrected by wave ``w +
+    1`` (:func:`advance`). Nothing is simulated.
+
+    Returns:
+        The emulators, oldest first, and per wave :func:`advance`'s checks.
+
+    Raises:
+        EdgecutError: If a simulation has no wave, or ``sims`` is empty.
+    """
+    if not sims:
+        raise EdgecutError("rebuild_waves needs stored simulations; got none")
+    try:
+        waves = sorted({int(r["meta"]["wave"]) for r in sims})
+    except (KeyError, TypeError, ValueError):
+        raise EdgecutError("every stored simulation needs meta.wave (an integer)") from None
+    emulators: list[Emulator] = []
+    rows: list[dict[str, Any]] = []
+    for w in waves:
+        upto = [r for r in sims if int(r["meta"]["wave"]) <= w]
+        x = np.array([r["meta"]["u"] for r in upto], dtype=np.float64)
+        y = np.array([vector(r, names) for r in upto], dtype=np.float64)
+        new = np.array([int(r["meta"]["wave"]) == w for r in upto])
+        rows.append(
+            advance(emulators, x, y, new, names, seed=seed + w, restarts=restarts, inflate=inflate)
+        )
+    return emulators, rows
+
+
+def _stored_points(folder: Path, wave: int, points: list[np.ndarray]) -> list[np.ndarray]:
+    """``points`` with each one a stored file of this wave holds replaced by the stored one.
+
+    A wave's stored simulations are its design: a resume whose emulators changed since
+    (and so would draw other points) keeps what was simulated, and draws only the rest.
+    """
+    out = list(points)
+    for i in range(len(out)):
+        path = folder / f"w{wave}-{i:04d}.json"
+        if path.exists():
+            u = json.loads(path.read_text()).get("meta", {}).get("u")
+            if u is not None and len(u) == len(out[i]):
+                out[i] = np.asarray(u, dtype=np.float64)
+    return out
+
+
 def history_match(
     priors: Priors,
     scenario: Scenario,
@@ -109,6 +228,7 @@ def history_match(
                     continue
                 pick = rng.permutation(len(pool))[: 4 * settings.per_wave]
                 points = valid_points(priors, scenario, m, pool[pick], settings.per_wave)
+                points = _stored_points(out / "sims" / m, w, points)
             jobs = [
                 (
                     out / "sims" / m / f"w{w}-{i:04d}.json",
@@ -118,16 +238,18 @@ def history_match(
                 for i, u in enumerate(points)
             ]
             new = runner.run(jobs, f"wave {w} {m}")
-            checks: dict[str, Any] = {}
-            if hm.emulators[m]:
-                x_new = np.array([s["meta"]["u"] for s in new])
-                y_new = np.array([vector(s, fitted) for s in new])
-                checks["held_out_check"] = hm.emulators[m][-1].holdout_check(x_new, y_new)
             hm.sims[m].extend(new)
             x = np.array([s["meta"]["u"] for s in hm.sims[m]])
             y = np.array([vector(s, fitted) for s in hm.sims[m]])
-            hm.emulators[m].append(
-                Emulator(x, y, fitted, seed=settings.seed + w, restarts=settings.restarts)
+            fresh = np.arange(len(x)) >= len(x) - len(new)
+            checks = advance(
+                hm.emulators[m],
+                x,
+                y,
+                fresh,
+                fitted,
+                seed=settings.seed + w,
+                restarts=settings.restarts,
             )
             cand = rng.random((settings.candidates, dims[m]))
             frac = float(np.mean(not_ruled_out(hm.emulators[m], observed, noise[m], cand)))
@@ -135,7 +257,6 @@ def history_match(
                 "simulations": len(jobs),
                 "total": len(hm.sims[m]),
                 "not_ruled_out": frac,
-                "loo_check": hm.emulators[m][-1].loo_check(),
                 **checks,
             }
             say(

@@ -7,7 +7,8 @@ emulators, history matching and ABC-SMC then infer the parameters from those tar
 alone. A parameter is recovered when its 90 % posterior interval holds the hidden value;
 it is *identified* when, besides, the interval is narrower than half its prior range.
 This reuses the calibration's simulations (its emulators: each wave's refitted on the
-simulations up to it, as the calibration fitted them, all of them truncating the prior),
+simulations up to it and its variance corrected by the next wave, as the calibration fitted
+them: :func:`~edgecut.calibrate.history.rebuild_waves`; all of them truncating the prior),
 so it tests what the targets can identify through this calibration's emulators, not a
 calibration run from scratch. The hidden targets have the calibration's sizes and one
 split, and the noise model says so.
@@ -26,6 +27,7 @@ from typing import Any
 import numpy as np
 
 from edgecut.calibrate.emulate import Emulator
+from edgecut.calibrate.history import rebuild_waves
 from edgecut.calibrate.noise import NoiseModel, noise_model
 from edgecut.calibrate.posterior import importance_posterior, weighted_quantiles
 from edgecut.calibrate.priors import Priors
@@ -75,7 +77,7 @@ def recovery_study(
         reps = [r for r in every_rep if r["meta"].get("model") == m]
         if not sims:
             continue
-        emulators[m] = _wave_emulators(sims, fitted, s)
+        emulators[m] = rebuild_waves(sims, fitted, seed=s["seed"], restarts=s["restarts"])[0]
         nm = noise_model(reps, fitted, targets, sizes, settings, pool=every_rep)
         # The hidden targets: the calibration's sizes, one Table I split.
         noise[m] = dataclasses.replace(nm, obs_trials=list(nm.sim_trials), obs_splits=1)
@@ -142,20 +144,6 @@ def recovery_study(
     summary = {"sets": results, "by_parameter": _by_parameter(results)}
     write_json(out / "recovery.json", summary)
     return summary
-
-
-def _wave_emulators(sims: list[dict], fitted: list[str], s: dict[str, Any]) -> list[Emulator]:
-    """Each wave's emulator, as the calibration fitted it: on the simulations up to it."""
-    from edgecut.calibrate.simulate import vector as _vector
-
-    waves = sorted({int(r["meta"].get("wave", 1)) for r in sims})
-    out = []
-    for w in waves:
-        upto = [r for r in sims if int(r["meta"].get("wave", 1)) <= w]
-        x = np.array([r["meta"]["u"] for r in upto])
-        y = np.array([_vector(r, fitted) for r in upto])
-        out.append(Emulator(x, y, fitted, seed=s["seed"] + w, restarts=s["restarts"]))
-    return out
 
 
 def _by_parameter(results: list[dict[str, Any]]) -> dict[str, Any]:

@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 
-from edgecut.calibrate.emulate import Emulator
+from edgecut.calibrate.emulate import Emulator, holdout_inflation
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.simulate import vector
 from edgecut.exceptions import InvalidValueError
@@ -54,12 +54,21 @@ def count_tail(mean: np.ndarray, var: np.ndarray, n_obs: int, k_obs: int, n_sim:
 
 
 def held_out_emulators(
-    sims: dict[str, list[dict]], names: list[str], seed: int, restarts: int
+    sims: dict[str, list[dict]],
+    names: list[str],
+    seed: int,
+    restarts: int,
+    *,
+    inflate: bool = True,
 ) -> dict[str, Emulator]:
     """Per model, an emulator of the held-out statistics ``names`` on all its simulations.
 
     Only simulations that ran the held-out stage count (every one does since the closed
-    loop is simulated in the waves); a model with fewer than three has none.
+    loop is simulated in the waves); a model with fewer than three has none. With
+    ``inflate`` and more than one wave, its latent variance is inflated by the factor
+    measured out of sample (:func:`~edgecut.calibrate.emulate.holdout_inflation`): an
+    emulator of the same statistics on the waves before the last, predicting the last
+    wave's simulations (where the posterior is), as history matching corrects its own.
     """
     out: dict[str, Emulator] = {}
     for m, runs in sims.items():
@@ -68,7 +77,13 @@ def held_out_emulators(
             continue
         x = np.array([r["meta"]["u"] for r in rows])
         y = np.array([vector(r, names) for r in rows])
-        out[m] = Emulator(x, y, names, seed=seed + 500, restarts=restarts)
+        em = Emulator(x, y, names, seed=seed + 500, restarts=restarts)
+        wave = np.array([int(r["meta"].get("wave", 1)) for r in rows])
+        before = wave < wave.max()
+        if inflate and before.sum() >= 3:
+            earlier = Emulator(x[before], y[before], names, seed=seed + 500, restarts=restarts)
+            em = em.inflated(holdout_inflation(earlier, x[~before], y[~before]))
+        out[m] = em
     return out
 
 
