@@ -290,9 +290,17 @@ def test_calibrate_quick_runs_end_to_end_and_resumes_to_the_same_files(tmp_path:
     assert (tail["observed_count"], tail["trials"]) == (36, 50)
     assert 0.0 <= tail["prior"] <= 1.0 and 0.0 <= tail["posterior"] <= 1.0
     assert set(summary["waves"][0]["wall"]) >= {"loo_check", "not_ruled_out"}
-    assert "held_out_check" in summary["waves"][1]["wall"]
+    second = summary["waves"][1]["wall"]
+    assert {"held_out_check", "held_out_check_fitted", "inflation"} <= set(second)
+    assert set(summary["waves"][0]["wall"]["cv_inflation"]) == set(summary["fitted"])
     nested = [summary["waves"][w]["wall"]["not_ruled_out"] for w in (0, 1)]
-    assert nested[1] <= nested[0] + 1e-12  # the waves nest: the space only shrinks
+    # The waves nest: the space only shrinks, unless the second wave found the first
+    # wave's emulator overconfident and widened it (its variance inflated further).
+    widened = any(
+        second["inflation"][n] > summary["waves"][0]["wall"]["cv_inflation"][n]
+        for n in summary["fitted"]
+    )
+    assert nested[1] <= nested[0] + 1e-12 or widened
     posterior = (out / "posterior.csv").read_bytes()
     # Without --resume a second run refuses the folder; with it, nothing is simulated again
     # and the posterior is the same to the byte.

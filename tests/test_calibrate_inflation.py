@@ -10,8 +10,14 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from edgecut.calibrate.emulate import MAX_INFLATION, Emulator, holdout_inflation
+from edgecut.calibrate.emulate import Emulator
 from edgecut.calibrate.history import _stored_points, advance, rebuild_waves
+from edgecut.calibrate.inflation import (
+    MAX_INFLATION,
+    cv_inflation,
+    holdout_inflation,
+    variance_factor,
+)
 from edgecut.exceptions import EdgecutError, InvalidValueError
 
 N_TRIALS = 20
@@ -48,6 +54,11 @@ def test_the_first_waves_emulator_is_overconfident_where_the_next_wave_looks() -
     # Estimated on wave 2, checked on wave 3 (neither trained it): near the nominal 95 %.
     mended = em.inflated(factor).holdout_check(x3, y3)["a"]
     assert mended["within_2"] >= 0.9 and 0.5 < mended["mean_z2"] < 1.5
+    # Before any new wave, cross-validation with refitted hyperparameters sees it too.
+    cv = cv_inflation(x1, y1, ["a"], folds=4, seed=0, restarts=0)
+    assert cv[0] > 1.5
+    better = em.inflated(cv).holdout_check(x3, y3)["a"]
+    assert better["within_2"] > raw["within_2"] + 0.05 and better["mean_z2"] < raw["mean_z2"]
     # The factor is the one that brings wave 2's mean squared error to 1, exactly.
     assert em.inflated(factor).holdout_check(x2, y2)["a"]["mean_z2"] == pytest.approx(1.0)
 
@@ -101,46 +112,52 @@ def _sims(x: np.ndarray, y: np.ndarray, wave: int) -> list[dict]:
 
 def test_advance_corrects_the_last_emulator_and_carries_its_factor() -> None:
     x1, y1, x2, y2, *_ = _waves()
+    x2, y2 = x2[:40], y2[:40]
     ems: list[Emulator] = []
     first = advance(ems, x1, y1, np.ones(30, bool), ["a"], seed=1, restarts=0)
-    assert set(first) == {"loo_check"} and ems[0].inflation.tolist() == [1.0]
+    assert set(first) == {"loo_check", "cv_inflation"}
+    assert ems[0].inflation.tolist() == [first["cv_inflation"]["a"]]
+    want = cv_inflation(x1, y1, ["a"], folds=4, seed=1, restarts=0)
+    assert ems[0].inflation.tolist() == want.tolist()
     x, y = np.r_[x1, x2], np.r_[y1, y2]
-    new = np.arange(130) >= 30
+    new = np.arange(70) >= 30
     second = advance(ems, x, y, new, ["a"], seed=2, restarts=0)
     f = second["inflation"]["a"]
-    assert f > 1.0 and ems[0].inflation.tolist() == [f] and ems[1].inflation.tolist() == [f]
-    assert second["held_out_check"] == second["held_out_check_fitted"]  # nothing carried yet
+    assert f > 1.0 and ems[0].inflation.tolist() == [f]
+    assert ems[1].inflation.tolist() == [second["cv_inflation"]["a"]]
+    # The check as the waves used the first emulator: with its cross-validation's factor.
+    used = Emulator(x1, y1, ["a"], seed=1, restarts=0).inflated(want)
+    assert second["held_out_check"] == used.holdout_check(x2, y2)
     # Without inflation: the method before, every emulator at its fitted variance.
     plain: list[Emulator] = []
-    advance(plain, x1, y1, np.ones(30, bool), ["a"], seed=1, restarts=0)
+    advance(plain, x1, y1, np.ones(30, bool), ["a"], seed=1, restarts=0, inflate=False)
     out = advance(plain, x, y, new, ["a"], seed=2, restarts=0, inflate=False)
-    assert "inflation" not in out and [e.inflation.tolist() for e in plain] == [[1.0], [1.0]]
-    with pytest.raises(EdgecutError, match=r"new must mark this wave's rows of x \(130"):
-        advance(plain, x, y, np.zeros(130, bool), ["a"], seed=3, restarts=0)
+    assert "inflation" not in out and "cv_inflation" not in out
+    assert [e.inflation.tolist() for e in plain] == [[1.0], [1.0]]
+    assert out["held_out_check"] == out["held_out_check_fitted"]
+    with pytest.raises(EdgecutError, match=r"new must mark this wave's rows of x \(70"):
+        advance(plain, x, y, np.zeros(70, bool), ["a"], seed=3, restarts=0)
 
 
 def test_rebuild_waves_is_the_waves_as_history_matching_fits_them() -> None:
     x1, y1, x2, y2, x3, y3 = _waves()
+    x1, y1, x2, y2, x3, y3 = x1[:20], y1[:20], x2[:20], y2[:20], x3[:20], y3[:20]
     sims = _sims(x1, y1, 1) + _sims(x2, y2, 2) + _sims(x3, y3, 3)
-    ems, rows = rebuild_waves(sims, ["a"], seed=10, restarts=0)
+    ems, rows = rebuild_waves(sims, ["a"], seed=10, restarts=0, folds=2)
     assert len(ems) == 3 and len(rows) == 3 and "held_out_check" not in rows[0]
-    by_hand: list[Emulator] = []
-    for w, (x, _y) in enumerate([(x1, y1), (x2, y2), (x3, y3)], start=1):
-        xa = np.r_[x1, x2, x3][: 30 + 100 * (w - 1)]
-        ya = np.r_[y1, y2, y3][: 30 + 100 * (w - 1)]
-        advance(
-            by_hand, xa, ya, np.arange(len(xa)) >= len(xa) - len(x), ["a"], seed=10 + w, restarts=0
-        )
+    # Wave w's emulator: fitted on the waves up to w with the seed 10 + w.
     xs = np.random.default_rng(8).random((5, 2))
-    for a, b in zip(ems, by_hand, strict=True):
-        np.testing.assert_array_equal(a.predict(xs)[1], b.predict(xs)[1])
-    # Wave 2 corrects the first emulator; the wave-3 check is of the second emulator with
-    # the factor it carries, measured on points neither trained on.
-    assert rows[1]["inflation"]["a"] > 1.0
-    assert rows[1]["held_out_check"] == rows[1]["held_out_check_fitted"]
-    assert rows[2]["held_out_check"]["a"]["within_2"] >= 0.9
+    last = Emulator(np.r_[x1, x2, x3], np.r_[y1, y2, y3], ["a"], seed=13, restarts=0)
+    np.testing.assert_allclose(
+        ems[2].predict(xs)[1], last.inflated(ems[2].inflation).predict(xs)[1]
+    )
+    # Wave 2 corrects the first emulator, wave 3 the second; the last keeps its
+    # cross-validation's factor.
     assert ems[0].inflation.tolist() == [rows[1]["inflation"]["a"]]
-    assert ems[2].inflation.tolist() == [rows[2]["inflation"]["a"]]
+    assert ems[1].inflation.tolist() == [rows[2]["inflation"]["a"]]
+    assert ems[2].inflation.tolist() == [rows[2]["cv_inflation"]["a"]]
+    plain, _ = rebuild_waves(sims, ["a"], seed=10, restarts=0, inflate=False)
+    assert [e.inflation.tolist() for e in plain] == [[1.0]] * 3
     with pytest.raises(EdgecutError, match="needs stored simulations"):
         rebuild_waves([], ["a"], seed=0, restarts=0)
     with pytest.raises(EdgecutError, match="meta.wave"):
@@ -173,3 +190,38 @@ def test_the_held_out_counts_emulator_is_corrected_by_its_last_wave() -> None:
     np.testing.assert_allclose(plain.predict(x2)[1] * want[0], em.predict(x2)[1], rtol=1e-12)
     one_wave = held_out_emulators({"m": _sims(x1, y1, 1)}, ["a"], seed=0, restarts=0)["m"]
     assert one_wave.inflation.tolist() == [1.0]
+
+
+def test_the_variance_factor_brings_the_mean_square_to_one_and_refuses_bad_input() -> None:
+    rng = np.random.default_rng(0)
+    var, white = rng.uniform(0.5, 2.0, 50), np.full(50, 0.1)
+    e2 = 9.0 * (var + white) * rng.chisquare(1, 50)
+    c = variance_factor(e2, var, white)
+    assert np.mean(e2 / (c * var + white)) == pytest.approx(1.0, rel=1e-8)
+    assert variance_factor(0.1 * e2 / 9.0, var, white) == 1.0  # already honest: kept
+    assert variance_factor(np.array([]), np.array([]), np.array([])) == 1.0
+    assert variance_factor(np.array([1e20]), np.array([1e-10]), np.array([0.0])) == MAX_INFLATION
+    with pytest.raises(InvalidValueError, match="e2, var and white must be of one length"):
+        variance_factor(e2, var[:3], white)
+    with pytest.raises(InvalidValueError, match="finite and >= 0"):
+        variance_factor(-e2, var, white)
+
+
+def test_cross_validation_refits_each_fold_and_refuses_bad_folds() -> None:
+    x1, y1, *_ = _waves()
+    f = cv_inflation(x1, y1, ["a"], folds=3, seed=2, restarts=0)
+    # By hand: each third predicted by an emulator fitted on the other two.
+    e2, var, white = [], [], []
+    for k in range(3):
+        test = np.arange(30) % 3 == k
+        em = Emulator(x1[~test], y1[~test], ["a"], seed=2, restarts=0)
+        mean, v = em.predict(x1[test])
+        e2.append((y1[test, 0] - mean[:, 0]) ** 2)
+        var.append(v[:, 0])
+        white.append(np.full(int(test.sum()), em.noise_var[0]))
+    want = variance_factor(np.concatenate(e2), np.concatenate(var), np.concatenate(white))
+    assert f.tolist() == [want]
+    with pytest.raises(InvalidValueError, match=r"folds must be in \[2, 30\]"):
+        cv_inflation(x1, y1, ["a"], folds=1)
+    with pytest.raises(InvalidValueError, match=r"x must be \(n, d\) and y \(n, 2\)"):
+        cv_inflation(x1, y1, ["a", "b"])

@@ -20,17 +20,14 @@ process emulators", Technometrics 2009): :meth:`Emulator.loo_check`, the closed-
 leave-one-out predictive at the fitted hyperparameters, and :meth:`Emulator.holdout_check`
 on simulations it was not trained on (the next wave's).
 
-The leave-one-out check is optimistic where it matters: with 64 simulations in 13-17
-dimensions every new point is far from every training point, and the next wave looks only
-where the statistics come near the observed ones, a region that holds a few of the earlier
-simulations (docs/calibration.md measures it). So an emulator's variance is corrected out of
-sample (:func:`holdout_inflation`): the factor by which its latent variance must grow for
-the next wave's standardised errors to have a mean square of 1 (Bastos & O'Hagan 2009's
-diagnostic, turned into the correction they suggest when it fails), estimated on the
-simulations it did not see, and carried into the implausibility, the nested waves and the
-likelihood (:meth:`Emulator.inflated`). History matching treats the emulator's variance as
-a judgement to be checked and revised on new runs (Vernon, Goldstein & Bower 2010, §5;
-Andrianakis et al. 2015's validation of each wave's emulators on runs held out of them).
+The leave-one-out check is optimistic where it matters: the hyperparameters were fitted to
+the points it leaves out, and the next wave looks only where the statistics come near the
+observed ones, a region that holds a few of the earlier simulations (docs/calibration.md
+measures it). So an emulator's latent variance is corrected out of sample
+(:mod:`edgecut.calibrate.inflation`: by cross-validation with refitted hyperparameters
+when it is fitted, by the next wave's simulations once they exist) and the correction is
+carried into the implausibility, the nested waves and the likelihood
+(:meth:`Emulator.inflated`).
 """
 
 from __future__ import annotations
@@ -49,7 +46,6 @@ from edgecut.exceptions import InvalidValueError
 __all__ = [
     "CUTOFF",
     "Emulator",
-    "holdout_inflation",
     "emulated_loglik",
     "NoiseModel",
     "gaussian_loglik",
@@ -154,7 +150,8 @@ class Emulator:
         """This emulator with its latent variance multiplied by ``factor`` (k,), each >= 1.
 
         The fitted GPs are shared, not refitted; the factors replace any this emulator had
-        (they multiply the variance as fitted). :func:`holdout_inflation` estimates them.
+        (they multiply the variance as fitted). :mod:`edgecut.calibrate.inflation`
+        estimates them.
 
         Raises:
             InvalidValueError: If ``factor`` is not ``k`` finite numbers >= 1.
@@ -275,49 +272,6 @@ class Emulator:
                 f"{y_new.shape}"
             )
         return x_new, y_new
-
-
-MAX_INFLATION = 1e6
-"""The largest variance factor :func:`holdout_inflation` gives."""
-
-
-def holdout_inflation(emulator: Emulator, x_new: np.ndarray, y_new: np.ndarray) -> np.ndarray:
-    """(k,) per statistic, the factor on the fitted latent variance that new simulations ask.
-
-    The smallest ``c >= 1`` with ``mean((y - E[f])² / (c Var_em + white)) <= 1`` over the
-    simulations ``(x_new, y_new)`` the emulator was not trained on: the mean squared
-    standardised error of Bastos & O'Hagan ("Diagnostics for Gaussian process emulators",
-    Technometrics 2009), brought to its expectation by scaling what the emulator does not
-    know (the latent variance), not the simulator's own noise (``white``). It is never
-    below 1 (an emulator is never made surer than it was fitted), 1 for a statistic without
-    an emulator or without a finite value, at most :data:`MAX_INFLATION`. The root of the
-    decreasing ``c -> mean(...) - 1`` is found by Brent's method.
-
-    Raises:
-        InvalidValueError: If ``x_new`` or ``y_new`` have other shapes than the emulator's.
-    """
-    from scipy.optimize import brentq
-
-    x_new, y_new = emulator._check_new(x_new, y_new)
-    mean, var = emulator._predict_fitted(x_new)
-    white = emulator.noise_var
-    out = np.ones(len(emulator.names))
-    for j, gp in enumerate(emulator._gps):
-        ok = np.isfinite(y_new[:, j])
-        if gp is None or not ok.any():
-            continue
-        e2, v, w = (y_new[ok, j] - mean[ok, j]) ** 2, var[ok, j], white[j]
-
-        def excess(c: float, e2: np.ndarray = e2, v: np.ndarray = v, w: float = w) -> float:
-            return float(np.mean(e2 / (c * v + w))) - 1.0
-
-        if excess(1.0) <= 0.0:
-            continue
-        if excess(MAX_INFLATION) >= 0.0:
-            out[j] = MAX_INFLATION
-            continue
-        out[j] = float(brentq(excess, 1.0, MAX_INFLATION, xtol=1e-10, rtol=1e-10))
-    return out
 
 
 def z_summary(z: np.ndarray) -> dict[str, float]:

@@ -1,17 +1,19 @@
 """History matching in waves: the not-ruled-out space of each model, refocused wave by wave.
 
 Each wave simulates ``per_wave`` parameter sets per model (a Latin hypercube first, then
-points drawn from what every earlier wave left: the waves are nested, so a point ruled out
-once stays out; Vernon, Goldstein & Bower 2010; Andrianakis et al. 2015), refits the
+points drawn from what every earlier wave left: the waves are nested, so a point is kept
+only while every wave's emulator keeps it; Vernon, Goldstein & Bower 2010; Andrianakis et
+al. 2015), refits the
 model's emulator on all of its simulations, and measures the emulator out of sample twice:
 its leave-one-out check on the training points, and, from the second wave, the prediction
 of the new wave's simulations by the previous wave's emulator before it saw them.
 
-That prediction also corrects the previous emulator (:func:`advance`): its latent
-variance is inflated by the factor the new simulations ask
-(:func:`~edgecut.calibrate.emulate.holdout_inflation`), for every later use (the nested
-waves' truncation, the posterior), and the new emulator, which has no held-out wave yet,
-carries the same factor until the next wave measures its own. :func:`rebuild_waves` does
+Each emulator's latent variance is corrected out of sample (:func:`advance`,
+:mod:`edgecut.calibrate.inflation`): when fitted, by the factor its cross-validation asks
+(the hyperparameters refitted on each fold); once the next wave is simulated, by the
+factor those simulations ask, for every later use (the nested waves' truncation, the
+posterior). A correction that widens an earlier emulator gives back space its
+overconfidence had ruled out. :func:`rebuild_waves` does
 the same from stored simulations, without simulating.
 """
 
@@ -25,7 +27,8 @@ from typing import Any
 
 import numpy as np
 
-from edgecut.calibrate.emulate import CUTOFF, Emulator, holdout_inflation, not_ruled_out
+from edgecut.calibrate.emulate import CUTOFF, Emulator, not_ruled_out
+from edgecut.calibrate.inflation import cv_inflation, holdout_inflation
 from edgecut.calibrate.noise import NoiseModel
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.runner import Runner
@@ -99,6 +102,7 @@ def advance(
     seed: int,
     restarts: int,
     inflate: bool = True,
+    folds: int = 4,
 ) -> dict[str, Any]:
     """One wave's emulator fitted on all ``(x, y)``, appended to ``emulators``; its checks.
 
@@ -106,13 +110,18 @@ def advance(
     last of them predicts those rows before they train anything: ``held_out_check`` (the
     emulator as the waves used it, its variance inflated as it was) and
     ``held_out_check_fitted`` (at its fitted variance). With ``inflate``, that emulator is
-    then replaced by itself inflated by the factor these rows ask (``inflation``:
-    :func:`~edgecut.calibrate.emulate.holdout_inflation`, out of sample for it), and the
-    new emulator carries the same factor (the latest one measured; 1 at the first wave).
-    Without ``inflate``, every emulator keeps its fitted variance (the method before).
+    then replaced by itself inflated by the factor these rows ask
+    (:func:`~edgecut.calibrate.inflation.holdout_inflation`: ``inflation``), and the new
+    emulator, which no simulation has checked yet, by itself inflated by its ``folds``-fold
+    cross-validation's factor (:func:`~edgecut.calibrate.inflation.cv_inflation`:
+    ``cv_inflation``). Without ``inflate``, every emulator keeps its fitted variance (the
+    method before).
 
     Returns:
         The checks, by name, and ``loo_check``: the new emulator's leave-one-out summary.
+
+    Raises:
+        EdgecutError: If ``new`` does not mark at least one of the rows of ``x``.
     """
     new = np.asarray(new, dtype=bool)
     if new.shape != (len(x),) or not new.any():
@@ -121,19 +130,22 @@ def advance(
             f"shape {new.shape} with {int(new.sum())} marked"
         )
     checks: dict[str, Any] = {}
-    carried = np.ones(len(names))
     if emulators:
         prev = emulators[-1]
         checks["held_out_check"] = prev.holdout_check(x[new], y[new])
         fitted = prev.inflated(np.ones(len(names)))
         checks["held_out_check_fitted"] = fitted.holdout_check(x[new], y[new])
         if inflate:
-            carried = holdout_inflation(prev, x[new], y[new])
-            emulators[-1] = prev.inflated(carried)
-            checks["inflation"] = dict(zip(names, carried.tolist(), strict=True))
+            factor = holdout_inflation(prev, x[new], y[new])
+            emulators[-1] = prev.inflated(factor)
+            checks["inflation"] = dict(zip(names, factor.tolist(), strict=True))
     em = Emulator(x, y, names, seed=seed, restarts=restarts)
-    emulators.append(em.inflated(carried))
     checks["loo_check"] = em.loo_check()
+    if inflate:
+        cv = cv_inflation(x, y, names, folds=folds, seed=seed, restarts=restarts)
+        em = em.inflated(cv)
+        checks["cv_inflation"] = dict(zip(names, cv.tolist(), strict=True))
+    emulators.append(em)
     return checks
 
 
@@ -144,13 +156,14 @@ def rebuild_waves(
     seed: int,
     restarts: int,
     inflate: bool = True,
+    folds: int = 4,
 ) -> tuple[list[Emulator], list[dict[str, Any]]]:
     """Each wave's emulator and checks from stored simulations, as :func:`history_match`.
 
     ``sims`` are one model's stored simulations (``meta["wave"]``, ``meta["u"]``,
     ``result``); wave ``w``'s emulator is fitted on the waves up to ``w`` with the seed
     ``seed + w``, as the calibration fitted it, and checked and corrected by wave ``w +
-    1`` (:func:`advance`). Nothing is simulated.
+    1`` (:func:`advance`, with ``inflate`` and ``folds``). Nothing is simulated.
 
     Returns:
         The emulators, oldest first, and per wave :func:`advance`'s checks.
@@ -172,7 +185,17 @@ def rebuild_waves(
         y = np.array([vector(r, names) for r in upto], dtype=np.float64)
         new = np.array([int(r["meta"]["wave"]) == w for r in upto])
         rows.append(
-            advance(emulators, x, y, new, names, seed=seed + w, restarts=restarts, inflate=inflate)
+            advance(
+                emulators,
+                x,
+                y,
+                new,
+                names,
+                seed=seed + w,
+                restarts=restarts,
+                inflate=inflate,
+                folds=folds,
+            )
         )
     return emulators, rows
 

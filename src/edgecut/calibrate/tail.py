@@ -19,7 +19,8 @@ from typing import Any
 
 import numpy as np
 
-from edgecut.calibrate.emulate import Emulator, holdout_inflation
+from edgecut.calibrate.emulate import Emulator
+from edgecut.calibrate.inflation import holdout_inflation
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.simulate import vector
 from edgecut.exceptions import InvalidValueError
