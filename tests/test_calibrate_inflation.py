@@ -99,6 +99,7 @@ def test_statistics_without_an_emulator_or_values_keep_a_factor_of_one() -> None
     x1, y1, x2, y2, *_ = _waves()
     y = np.c_[y1, np.full(len(y1), np.nan)]
     em = Emulator(x1, y, ["a", "b"], restarts=0)
+    assert em.emulated.tolist() == [True, False]
     f = holdout_inflation(em, x2, np.c_[np.full(len(y2), np.nan), y2])
     np.testing.assert_array_equal(f, [1.0, 1.0])
 

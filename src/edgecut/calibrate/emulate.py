@@ -142,6 +142,11 @@ class Emulator:
         return np.array(self._white)
 
     @property
+    def emulated(self) -> np.ndarray:
+        """(k,) whether each statistic has an emulator (too few finite values: none)."""
+        return np.array([gp is not None for gp in self._gps])
+
+    @property
     def inflation(self) -> np.ndarray:
         """(k,) the factors on the latent variance (1: the variance as fitted)."""
         return self._inflation.copy()
@@ -174,11 +179,11 @@ class Emulator:
         not what the simulator's randomness adds (the :class:`NoiseModel` counts that). It
         is the fitted variance times :attr:`inflation`.
         """
-        means, vars_ = self._predict_fitted(x)
+        means, vars_ = self.predict_fitted(x)
         return means, vars_ * self._inflation
 
-    def _predict_fitted(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`predict` at the fitted variance (no inflation)."""
+    def predict_fitted(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` at the fitted variance (without :attr:`inflation`)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         means = np.empty((x.shape[0], len(self._gps)))
         vars_ = np.empty_like(means)
@@ -252,7 +257,7 @@ class Emulator:
             x_new: (m, d) unit points.
             y_new: (m, k) their simulated statistics.
         """
-        x_new, y_new = self._check_new(x_new, y_new)
+        x_new, y_new = self.check_new(x_new, y_new)
         mean, var = self.predict(x_new)
         z = (y_new - mean) / np.sqrt(var + self.noise_var)
         out = {}
@@ -262,7 +267,8 @@ class Emulator:
                 out[self.names[j]] = z_summary(z[ok, j])
         return out
 
-    def _check_new(self, x_new: np.ndarray, y_new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def check_new(self, x_new: np.ndarray, y_new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_new, y_new)`` as float arrays, (m, d) and (m, k), or an error naming both shapes."""
         x_new = np.atleast_2d(np.asarray(x_new, dtype=np.float64))
         y_new = np.atleast_2d(np.asarray(y_new, dtype=np.float64))
         k = len(self.names)

@@ -81,13 +81,13 @@ def holdout_inflation(emulator: Emulator, x_new: np.ndarray, y_new: np.ndarray) 
     Raises:
         InvalidValueError: If ``x_new`` or ``y_new`` have other shapes than the emulator's.
     """
-    x_new, y_new = emulator._check_new(x_new, y_new)
-    mean, var = emulator._predict_fitted(x_new)
+    x_new, y_new = emulator.check_new(x_new, y_new)
+    mean, var = emulator.predict_fitted(x_new)
     white = emulator.noise_var
     out = np.ones(len(emulator.names))
-    for j, gp in enumerate(emulator._gps):
+    for j, has in enumerate(emulator.emulated):
         ok = np.isfinite(y_new[:, j])
-        if gp is not None and ok.any():
+        if has and ok.any():
             e2 = (y_new[ok, j] - mean[ok, j]) ** 2
             out[j] = variance_factor(e2, var[ok, j], np.full(int(ok.sum()), white[j]))
     return out
@@ -127,10 +127,10 @@ def cv_inflation(
     for f in range(folds):
         test = fold == f
         em = Emulator(x[~test], y[~test], names, seed=seed, restarts=restarts)
-        mean, var = em._predict_fitted(x[test])
-        for j, gp in enumerate(em._gps):
+        mean, var = em.predict_fitted(x[test])
+        for j, has in enumerate(em.emulated):
             ok = np.isfinite(y[test, j])
-            if gp is None or not ok.any():
+            if not has or not ok.any():
                 continue
             parts[3 * j].append((y[test, j][ok] - mean[ok, j]) ** 2)
             parts[3 * j + 1].append(var[ok, j])
