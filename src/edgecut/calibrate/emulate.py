@@ -19,10 +19,20 @@ Two checks of an emulator out of sample (Bastos & O'Hagan, "Diagnostics for Gaus
 process emulators", Technometrics 2009): :meth:`Emulator.loo_check`, the closed-form
 leave-one-out predictive at the fitted hyperparameters, and :meth:`Emulator.holdout_check`
 on simulations it was not trained on (the next wave's).
+
+The leave-one-out check is optimistic where it matters: the hyperparameters were fitted to
+the points it leaves out, and the next wave looks only where the statistics come near the
+observed ones, a region that holds a few of the earlier simulations (docs/calibration.md
+measures it). So an emulator's latent variance is corrected out of sample
+(:mod:`edgecut.calibrate.inflation`: by cross-validation with refitted hyperparameters
+when it is fitted, by the next wave's simulations once they exist) and the correction is
+carried into the implausibility, the nested waves and the likelihood
+(:meth:`Emulator.inflated`).
 """
 
 from __future__ import annotations
 
+import copy
 import math
 import warnings
 from collections.abc import Callable, Sequence
@@ -90,6 +100,7 @@ class Emulator:
         self._gps: list[Any] = []
         self._white: list[float] = []
         self._fast: dict[int, tuple[Any, ...]] = {}
+        self._inflation = np.ones(y.shape[1])
         for j in range(y.shape[1]):
             keep = np.isfinite(y[:, j])
             if keep.sum() < 3:
@@ -130,12 +141,49 @@ class Emulator:
         """(k,) the simulator noise each emulator learned (its white-noise variance)."""
         return np.array(self._white)
 
+    @property
+    def emulated(self) -> np.ndarray:
+        """(k,) whether each statistic has an emulator (too few finite values: none)."""
+        return np.array([gp is not None for gp in self._gps])
+
+    @property
+    def inflation(self) -> np.ndarray:
+        """(k,) the factors on the latent variance (1: the variance as fitted)."""
+        return self._inflation.copy()
+
+    def inflated(self, factor: np.ndarray | Sequence[float]) -> Emulator:
+        """This emulator with its latent variance multiplied by ``factor`` (k,), each >= 1.
+
+        The fitted GPs are shared, not refitted; the factors replace any this emulator had
+        (they multiply the variance as fitted). :mod:`edgecut.calibrate.inflation`
+        estimates them.
+
+        Raises:
+            InvalidValueError: If ``factor`` is not ``k`` finite numbers >= 1.
+        """
+        f = np.asarray(factor, dtype=np.float64)
+        k = len(self.names)
+        if f.shape != (k,) or not np.all(np.isfinite(f)) or np.any(f < 1.0):
+            raise InvalidValueError(
+                f"factor must be {k} finite numbers >= 1 (one per statistic); got "
+                f"{np.array2string(np.atleast_1d(f), precision=4)}"
+            )
+        out = copy.copy(self)
+        out._inflation = f.copy()
+        return out
+
     def predict(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``(mean, var)``, each (m, k): the latent function's mean and variance at ``x``.
 
         ``var`` excludes the learned white noise: it is what the emulator does not know,
-        not what the simulator's randomness adds (the :class:`NoiseModel` counts that).
+        not what the simulator's randomness adds (the :class:`NoiseModel` counts that). It
+        is the fitted variance times :attr:`inflation`.
         """
+        means, vars_ = self.predict_fitted(x)
+        return means, vars_ * self._inflation
+
+    def predict_fitted(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`predict` at the fitted variance (without :attr:`inflation`)."""
         x = np.atleast_2d(np.asarray(x, dtype=np.float64))
         means = np.empty((x.shape[0], len(self._gps)))
         vars_ = np.empty_like(means)
@@ -202,21 +250,14 @@ class Emulator:
 
         ``z = (y - E[f]) / sqrt(Var_em + white)`` at points the emulator was not trained on
         (the next wave's simulations): the variance of a new simulation, the latent
-        function's plus the simulator noise the emulator learned. NaN values are left out,
-        and so is a statistic left with none.
+        function's (times :attr:`inflation`) plus the simulator noise the emulator learned.
+        NaN values are left out, and so is a statistic left with none.
 
         Args:
             x_new: (m, d) unit points.
             y_new: (m, k) their simulated statistics.
         """
-        x_new = np.atleast_2d(np.asarray(x_new, dtype=np.float64))
-        y_new = np.atleast_2d(np.asarray(y_new, dtype=np.float64))
-        k = len(self.names)
-        if x_new.shape[1] != self.dim or y_new.shape != (x_new.shape[0], k):
-            raise InvalidValueError(
-                f"x_new must be (m, {self.dim}) and y_new (m, {k}); got {x_new.shape} and "
-                f"{y_new.shape}"
-            )
+        x_new, y_new = self.check_new(x_new, y_new)
         mean, var = self.predict(x_new)
         z = (y_new - mean) / np.sqrt(var + self.noise_var)
         out = {}
@@ -225,6 +266,18 @@ class Emulator:
             if gp is not None and ok.any():
                 out[self.names[j]] = z_summary(z[ok, j])
         return out
+
+    def check_new(self, x_new: np.ndarray, y_new: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``(x_new, y_new)`` as float arrays, (m, d) and (m, k), or an error naming both shapes."""
+        x_new = np.atleast_2d(np.asarray(x_new, dtype=np.float64))
+        y_new = np.atleast_2d(np.asarray(y_new, dtype=np.float64))
+        k = len(self.names)
+        if x_new.shape[1] != self.dim or y_new.shape != (x_new.shape[0], k):
+            raise InvalidValueError(
+                f"x_new must be (m, {self.dim}) and y_new (m, {k}); got {x_new.shape} and "
+                f"{y_new.shape}"
+            )
+        return x_new, y_new
 
 
 def z_summary(z: np.ndarray) -> dict[str, float]:
