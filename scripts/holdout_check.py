@@ -60,6 +60,9 @@ def main() -> None:
         for w, row in enumerate(rows[1:], start=2):
             print(f"{m}, wave {w}: within 2 (mean z²), fitted -> corrected; factor")
             for n in fitted:
+                if n not in row["held_out_check_fitted"] or n not in row["held_out_check"]:
+                    print(f"  {n:38s} no held-out check (no emulator, or no finite value)")
+                    continue
                 b, a = row["held_out_check_fitted"][n], row["held_out_check"][n]
                 print(
                     f"  {n:38s} {b['within_2']:.2f} ({b['mean_z2']:.2f}) -> "

@@ -201,3 +201,18 @@ def test_the_paired_test_script_pairs_two_stores_by_seed(
         monkeypatch=monkeypatch,
     )
     assert "paired on 12 fruits: b = 0" in out and "c = 0" in out and "p = 1" in out
+
+
+def test_the_holdout_check_script_reads_a_calibration_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    out = tmp_path / "cal"
+    result = RUNNER.invoke(app, ["calibrate", "--quick", "--out", str(out), "--workers", "1"])
+    assert result.exit_code == 0, result.output
+    text = run_script(
+        "holdout_check.py", str(out), "--json", str(tmp_path / "h.json"),
+        capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    assert "wave 2: within 2 (mean z²), fitted -> corrected; factor" in text
+    table = json.loads((tmp_path / "h.json").read_text())
+    assert table, "the script wrote an empty table"
