@@ -41,6 +41,7 @@ from edgecut.control import (
     controller_spec,
     jacobian_force_estimate,
 )
+from edgecut.control.memory import FruitMemory
 from edgecut.medium import LogOddsFilter, MediumClassifier
 from edgecut.robot import RobotState, pr2_right_arm
 
@@ -110,6 +111,19 @@ def main() -> None:
         pi=spec.pi,
     )
 
+    # The controller with memory around a second robust, its corridor active: one segment
+    # of the same ticks run and reported a success first (the clamp runs every tick).
+    inner = UncertaintyFeedback(
+        clf,
+        toward_centre(),
+        contact_gain=spec.contact_gain,
+        force_estimate=jacobian_force_estimate(pr2_right_arm()),
+        law="pi",
+        setpoint=float(spec.setpoint),
+        pi=spec.pi,
+    )
+    memory = FruitMemory(inner, controller_spec("memory").memory)
+
     total = args.ticks + args.warmup
     radius = 0.03
     angles = np.linspace(0.0, 2 * np.pi, total)
@@ -146,6 +160,20 @@ def main() -> None:
     def robust_tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(robust, i, q)
 
+    def memory_tick(i: int, q: np.ndarray) -> np.ndarray:
+        row = nominal[i]
+        offset, _ = memory.correct(i * 24 // total, i / total, states[i], row)
+        commanded = row.copy()
+        commanded[:3] += offset
+        return arm.ik_step(q, commanded, dt=dt, posture_gain=0.0)
+
+    memory.begin_fruit()
+    memory.reset()
+    for i in range(total):
+        memory.correct(i * 24 // total, i / total, states[i], nominal[i])
+    memory.end_segment("success")
+    assert memory.corridor(0.5)[0] > -np.inf  # the corridor is on for the timed ticks
+
     mink_step = mink_ik_step(arm, q0, dt)
 
     def mink_tick(i: int, q: np.ndarray) -> np.ndarray:
@@ -162,6 +190,7 @@ def main() -> None:
         ("edgecut contact tick (+force estimate)", contact_tick),
         ("edgecut radial tick (+radial)", radial_tick),
         ("edgecut robust tick (+PI law)", robust_tick),
+        ("edgecut memory tick (robust + corridor)", memory_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
@@ -170,6 +199,7 @@ def main() -> None:
         contact.reset()
         radial.reset()
         robust.reset()
+        memory.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -186,12 +216,18 @@ def main() -> None:
         f"ratio mink IK step / edgecut full tick: median {np.median(peer) / np.median(full):.1f}x, "
         f"p99 {np.percentile(peer, 99) / np.percentile(full, 99):.1f}x"
     )
+    rob, mem = (
+        results["edgecut robust tick (+PI law)"],
+        results["edgecut memory tick (robust + corridor)"],
+    )
+    print(f"ratio memory tick / robust tick: median {np.median(mem) / np.median(rob):.2f}x")
     for name in (
         "edgecut full tick (belief+law+IK)",
         "edgecut servo tick (+filter, integral)",
         "edgecut contact tick (+force estimate)",
         "edgecut radial tick (+radial)",
         "edgecut robust tick (+PI law)",
+        "edgecut memory tick (robust + corridor)",
     ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6

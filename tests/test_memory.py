@@ -300,3 +300,12 @@ def test_the_estimator_never_commands_a_nan_and_aborts_on_bad_efforts() -> None:
 def test_roboninja_is_registered() -> None:
     spec = controller_spec("roboninja")
     assert spec.estimator is not None and spec.mode == "continuous"
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.floats(-0.01, 0.01), min_size=1, max_size=4), st.floats(0.0, 1.0))
+def test_the_scalar_profile_is_the_legendre_basis(coefs: list[float], phase: float) -> None:
+    from edgecut.control.memory import _profile
+
+    expected = float(basis(phase, len(coefs))[0] @ np.array(coefs))
+    assert _profile(tuple(coefs), phase) == pytest.approx(expected, abs=1e-15)

@@ -122,6 +122,22 @@ class MemoryGains:
         return asdict(self)
 
 
+def _profile(coefs: tuple[float, ...], phase: float) -> float:
+    """``sum_j coefs[j] P_j(2 phase - 1)`` in scalar arithmetic (``basis``'s, to rounding).
+
+    The per-tick path: Legendre's three-term recurrence on floats, where
+    :func:`~edgecut.control.boundary_belief.basis` builds arrays.
+    """
+    x = 2.0 * phase - 1.0
+    p_prev, p = 1.0, x
+    total = coefs[0]
+    for j in range(1, len(coefs)):
+        if j > 1:
+            p_prev, p = p, ((2 * j - 1) * x * p - (j - 1) * p_prev) / j
+        total += coefs[j] * p
+    return total
+
+
 class FruitMemory:
     """``inner`` (a :class:`UncertaintyFeedback`) with a memory of the fruit's segments.
 
@@ -153,6 +169,7 @@ class FruitMemory:
         self.level = 0  # stuck segments less torn ones, within ±max_level
         self._setpoint, self._contact_gain = inner.setpoint, inner.contact_gain
         self._centre: np.ndarray | None = None  # the corridor's centre profile, if any
+        self._coefs: tuple[float, ...] = ()
         self._half = math.inf
         self._trace: list[tuple[float, float]] = []
         self.reset()
@@ -173,7 +190,7 @@ class FruitMemory:
         """
         if self._centre is None or not self.gains.corridor:
             return -math.inf, math.inf
-        c = float(basis(phase, self.gains.n_coef)[0] @ self._centre) + self.shift
+        c = _profile(self._coefs, phase) + self.shift
         return c - self._half, c + self._half if self.gains.ceiling else math.inf
 
     def correct(
@@ -184,13 +201,15 @@ class FruitMemory:
         phase = float(phase)
         held = self._centre is not None and self.gains.corridor
         if held or phase >= self.gains.from_phase:
-            d = self.inner.direction(phase, state, nominal)
-            s = float(offset @ d)
+            dx, dy, dz = self.inner.direction(phase, state, nominal).tolist()
+            ox, oy, oz = offset.tolist()
+            s = ox * dx + oy * dy + oz * dz
             if held:
                 low, high = self.corridor(phase)
                 clamped = min(max(s, low), high)
                 if clamped != s and math.isfinite(clamped):
-                    offset = offset + (clamped - s) * d
+                    k = clamped - s
+                    offset = np.array((ox + k * dx, oy + k * dy, oz + k * dz))
                     s = clamped
                 self.inner.clamp_state(low, high)
             if phase >= self.gains.from_phase and math.isfinite(s):
@@ -260,6 +279,7 @@ class FruitMemory:
         b = basis(np.linspace(0.0, 1.0, 11), self.gains.n_coef)
         sd = float(np.sqrt(np.maximum(np.einsum("ij,jk,ik->i", b, cov, b), 0.0)).mean())
         self._centre = mean
+        self._coefs = tuple(float(v) for v in mean)
         self._half = self.gains.width + self.gains.caution * sd
 
     def memory_state(self) -> dict[str, Any]:
