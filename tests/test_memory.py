@@ -273,7 +273,7 @@ def test_a_one_tick_spike_is_no_contact() -> None:
 
     ctl = ContactEstimator(schedule, spike, EstimatorGains(contact_ticks=3))
     _drive(ctl)
-    assert ctl.events == [] and ctl.tolerance == pytest.approx(0.002)
+    assert ctl.events == [] and ctl.tolerance == pytest.approx(ctl.gains.tolerance)
     with pytest.raises(InvalidValueError, match="contact_ticks must be an int >= 1"):
         EstimatorGains(contact_ticks=0)
 

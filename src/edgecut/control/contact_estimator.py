@@ -25,8 +25,11 @@ Per tick (continuous mode), with :math:`d(\phi)` the boundary normal
   basis of :mod:`~edgecut.control.boundary_belief`), the Bayesian least-squares fit to every
   contact point of the fruit so far (the points of earlier segments with the segments'
   spread added to their noise), on a zero-mean Gaussian prior;
-* **tolerance**: :math:`\tau` starts each segment at ``tolerance`` and grows by
-  ``tolerance_step`` at each contact's onset, up to ``max_tolerance``;
+* **tolerance**: :math:`\tau` starts each segment at ``tolerance`` (0: on the estimate)
+  and grows by ``tolerance_step`` at each contact's onset, up to ``max_tolerance`` (3 mm;
+  with 2 mm to start and 5 mm at most it tore 50 of world-01's 120 segments: the nominal
+  path already runs a few millimetres inside the pulp there, and the fruit's left margin
+  is 8 mm);
 * **plan**: :math:`s = \hat b(\phi) + \tau`, clamped to the gain; the offset moves toward it
   at most ``max_speed``.
 
@@ -76,7 +79,7 @@ class EstimatorGains:
     """
 
     contact_force: float = 6.0
-    tolerance: float = 0.002
+    tolerance: float = 0.0
     tolerance_step: float = 0.0005
     n_coef: int = 2
     prior_std: float = 0.004
@@ -84,7 +87,7 @@ class EstimatorGains:
     segment_std: float = 0.002
     max_speed: float = 0.02
     contact_ticks: int = 3
-    max_tolerance: float = 0.005
+    max_tolerance: float = 0.003
 
     def __post_init__(self) -> None:
         if isinstance(self.n_coef, bool) or not isinstance(self.n_coef, int):
