@@ -101,27 +101,24 @@ def main() -> None:
     # The robust controller with the registry's gains (controller_spec("robust")).
     spec = controller_spec("robust")
     assert isinstance(spec.pi, PIGains) and not isinstance(spec.setpoint, str)
-    robust = UncertaintyFeedback(
-        clf,
-        toward_centre(),
-        contact_gain=spec.contact_gain,
-        force_estimate=jacobian_force_estimate(pr2_right_arm()),
-        law="pi",
-        setpoint=float(spec.setpoint),
-        pi=spec.pi,
-    )
+
+    def robust_law() -> UncertaintyFeedback:
+        assert isinstance(spec.pi, PIGains) and not isinstance(spec.setpoint, str)
+        return UncertaintyFeedback(
+            clf,
+            toward_centre(),
+            contact_gain=spec.contact_gain,
+            force_estimate=jacobian_force_estimate(pr2_right_arm()),
+            law="pi",
+            setpoint=float(spec.setpoint),
+            pi=spec.pi,
+        )
+
+    robust = robust_law()
 
     # The controller with memory around a second robust, its corridor active: one segment
     # of the same ticks run and reported a success first (the clamp runs every tick).
-    inner = UncertaintyFeedback(
-        clf,
-        toward_centre(),
-        contact_gain=spec.contact_gain,
-        force_estimate=jacobian_force_estimate(pr2_right_arm()),
-        law="pi",
-        setpoint=float(spec.setpoint),
-        pi=spec.pi,
-    )
+    inner = robust_law()
     memory = FruitMemory(inner, controller_spec("memory").memory)
 
     total = args.ticks + args.warmup

@@ -90,6 +90,24 @@ class BeliefFilterLike(Protocol):
         ...
 
 
+def check_parts(classifier: Any, schedule: Any) -> None:
+    """Refuse a classifier without ``proba_one`` or a schedule that is no gain schedule.
+
+    The checks every controller built on a belief and a schedule makes first (this one,
+    :class:`~edgecut.control.learned.PolicyController`).
+
+    Raises:
+        InvalidValueError: Naming the argument, what was expected and what came.
+    """
+    if not callable(getattr(classifier, "proba_one", None)):
+        raise InvalidValueError(
+            "classifier must have a proba_one(effort, time_index) method; got "
+            f"{type(classifier).__name__}"
+        )
+    if not isinstance(schedule, GainSchedule):
+        raise InvalidValueError(f"schedule must be a GainSchedule; got {type(schedule).__name__}")
+
+
 class UncertaintyFeedback:
     """The paper's correction law with its safety limits (see the module docstring).
 
@@ -161,15 +179,7 @@ class UncertaintyFeedback:
         self.law = law
         self.rate = rate
         self.pi = pi
-        if not callable(getattr(classifier, "proba_one", None)):
-            raise InvalidValueError(
-                "classifier must have a proba_one(effort, time_index) method; got "
-                f"{type(classifier).__name__}"
-            )
-        if not isinstance(schedule, GainSchedule):
-            raise InvalidValueError(
-                f"schedule must be a GainSchedule; got {type(schedule).__name__}"
-            )
+        check_parts(classifier, schedule)
         trained = getattr(classifier, "n_joints_", None)
         if trained is not None and int(trained) != int(n_joints):
             raise ShapeError(

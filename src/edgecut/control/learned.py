@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from edgecut.control.feedback import BeliefModel
+from edgecut.control.feedback import BeliefModel, check_parts
 from edgecut.control.observation import observation_bounds, observe
 from edgecut.control.policy import LinearPolicy
 from edgecut.control.schedules import GainSchedule
@@ -64,15 +64,7 @@ class PolicyController:
     ) -> None:
         if not isinstance(policy, LinearPolicy):
             raise InvalidValueError(f"policy must be a LinearPolicy; got {type(policy).__name__}")
-        if not callable(getattr(classifier, "proba_one", None)):
-            raise InvalidValueError(
-                "classifier must have a proba_one(effort, time_index) method; got "
-                f"{type(classifier).__name__}"
-            )
-        if not isinstance(schedule, GainSchedule):
-            raise InvalidValueError(
-                f"schedule must be a GainSchedule; got {type(schedule).__name__}"
-            )
+        check_parts(classifier, schedule)
         if (
             isinstance(max_bad_ticks, bool)
             or not isinstance(max_bad_ticks, int)
