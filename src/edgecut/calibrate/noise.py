@@ -17,7 +17,12 @@ emulated mean, over all the fitted statistics jointly:
   correlation is estimated from the noise study's replicate protocols
   (:func:`shrunk_correlation`), shrunk toward zero;
 - statistics of different fruits (the nominal run against the dataset, the closed loop
-  against either) are independent.
+  against either) are independent;
+- in a fruit session (``[fruit] segments_per_fruit`` K > 1), the segments of one fruit
+  are alike: each side's count variance is multiplied by its design effect
+  (:mod:`edgecut.calibrate.clustering`), the simulated side's from its K, the observed
+  side's from the fruits the targets file gives (``[fruits]``) or else the same K, both
+  at the intraclass correlation estimated from the noise study's stages.
 
 :func:`noise_model` builds it from the noise study; :func:`log_density` is the Gaussian
 log-density under such a covariance, vectorised over many points.
@@ -32,11 +37,25 @@ from typing import Any
 
 import numpy as np
 
+from edgecut.calibrate.clustering import (
+    design_effect,
+    even_clusters,
+    intraclass_correlation,
+    session_clusters,
+)
 from edgecut.calibrate.simulate import vector
 from edgecut.calibrate.targets import STATISTICS, Targets
 from edgecut.exceptions import InvalidValueError
 
-__all__ = ["SHARED_DATASET", "NoiseModel", "log_density", "noise_model", "shrunk_correlation"]
+__all__ = [
+    "SHARED_DATASET",
+    "NoiseModel",
+    "count_designs",
+    "count_icc",
+    "log_density",
+    "noise_model",
+    "shrunk_correlation",
+]
 
 SHARED_DATASET = ("dataset", "table1")
 """The stages whose statistics come from one dataset: their correlations are estimated."""
@@ -78,6 +97,11 @@ class NoiseModel:
             nonzero only between statistics of :data:`SHARED_DATASET`); empty: none.
         replicates: The replicate protocols the correlation was estimated from.
         shrinkage: The shrinkage toward 0 applied to it (1: none estimated).
+        icc: Per statistic, the intraclass correlation of its outcome within a fruit (0
+            for a rate, and for a count outside a fruit session); empty: all 0.
+        obs_design: Per statistic, the observed count's design effect (1: binomial);
+            empty: all 1.
+        sim_design: Per statistic, the simulated count's design effect; empty: all 1.
     """
 
     names: Sequence[str]
@@ -92,6 +116,9 @@ class NoiseModel:
     correlation: Sequence[Sequence[float]] = field(default_factory=list)
     replicates: int = 0
     shrinkage: float = 1.0
+    icc: Sequence[float] = ()
+    obs_design: Sequence[float] = ()
+    sim_design: Sequence[float] = ()
 
     def __post_init__(self) -> None:
         k = len(self.names)
@@ -100,6 +127,18 @@ class NoiseModel:
                 raise InvalidValueError(
                     f"NoiseModel.{name} must have one entry per statistic ({k}); "
                     f"got {len(getattr(self, name))}"
+                )
+        for name in ("icc", "obs_design", "sim_design"):
+            got = getattr(self, name)
+            if len(got) not in (0, k):
+                raise InvalidValueError(
+                    f"NoiseModel.{name} must be empty or have one entry per statistic ({k}); "
+                    f"got {len(got)}"
+                )
+        for name in ("obs_design", "sim_design"):
+            if any(not d >= 1.0 for d in getattr(self, name)):
+                raise InvalidValueError(
+                    f"NoiseModel.{name} must be >= 1 (a design effect); got {getattr(self, name)}"
                 )
         if any(kind not in ("count", "rate") for kind in self.kinds):
             raise InvalidValueError(f"NoiseModel.kinds must be 'count' or 'rate'; got {self.kinds}")
@@ -142,12 +181,17 @@ class NoiseModel:
     def _shared(self) -> np.ndarray:
         return np.array([s in SHARED_DATASET for s in self.stages], dtype=bool)
 
+    def design(self, side: str, j: int) -> float:
+        """Statistic ``j``'s design effect on ``side`` (``"obs"`` or ``"sim"``)."""
+        got = self.obs_design if side == "obs" else self.sim_design
+        return float(got[j]) if len(got) else 1.0
+
     def _sides(self, mean: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
         """Per side (observed, simulated): the (m, k) clipped ``p`` and variances."""
         sides = []
-        for trials, splits, scale in (
-            (self.obs_trials, self.obs_splits, True),
-            (self.sim_trials, self.sim_splits, False),
+        for trials, splits, scale, side in (
+            (self.obs_trials, self.obs_splits, True, "obs"),
+            (self.sim_trials, self.sim_splits, False, "sim"),
         ):
             p = np.full_like(mean, np.nan)
             v = np.empty_like(mean)
@@ -156,6 +200,9 @@ class NoiseModel:
                 if kind == "count":
                     p[:, j] = np.clip(mean[:, j], 0.5 / n, 1.0 - 0.5 / n)
                     v[:, j] = p[:, j] * (1.0 - p[:, j]) / n
+                    d = self.design(side, j)
+                    if d != 1.0:  # the segments of one fruit are alike
+                        v[:, j] *= d
                 else:
                     f = self.sim_trials[j] / self.obs_trials[j] if scale else 1.0
                     v[:, j] = f * (self.split_var[j] / splits + self.dataset_var[j])
@@ -287,6 +334,7 @@ def noise_model(
     settings: Any,
     *,
     pool: Sequence[dict] | None = None,
+    per_fruit: int = 1,
 ) -> NoiseModel:
     """The noise model of one model from its noise study.
 
@@ -300,6 +348,10 @@ def noise_model(
         settings: The calibration's settings (``splits``).
         pool: The replicates the correlation is estimated from: every model's, each
             centred on its own model's mean (``meta["model"]``). Default: ``done``.
+        per_fruit: The simulated scenario's segments per fruit (``[fruit]
+            segments_per_fruit``): above 1, each count's intraclass correlation is
+            estimated from ``done``'s stage outcomes (:func:`count_icc`) and both sides'
+            design effects follow.
 
     Returns:
         The split and dataset variances of Table I from ``done`` (an undefined Table I at
@@ -345,6 +397,11 @@ def noise_model(
         full = np.eye(len(fitted))
         full[np.ix_(shared, shared)] = sub
         correlation = full.tolist()
+    counts = [n for j, n in enumerate(fitted) if kinds[j] == "count"]
+    designs = count_designs(done, counts, targets, sizes, per_fruit)
+    icc = [designs[n][0] if n in designs else 0.0 for n in fitted]
+    obs_design = [designs[n][1] if n in designs else 1.0 for n in fitted]
+    sim_design = [designs[n][2] if n in designs else 1.0 for n in fitted]
     return NoiseModel(
         fitted,
         stages,
@@ -358,4 +415,70 @@ def noise_model(
         correlation,
         replicates,
         shrinkage,
+        icc,
+        obs_design,
+        sim_design,
     )
+
+
+COUNT_OUTCOMES = {
+    "success": "success",
+    "stuck": "stuck_in_peel",
+    "torn": "segment_torn",
+    "early_peel_failures": "stuck_in_peel",
+}
+"""The trial outcome each count statistic counts, for its intraclass correlation. The
+early peel failures' is the stuck one's (a stage's stored outcomes carry no times)."""
+
+
+def count_designs(
+    done: Sequence[dict],
+    names: Sequence[str],
+    targets: Targets,
+    sizes: dict[str, int],
+    per_fruit: int,
+) -> dict[str, tuple[float, float, float]]:
+    """Per count statistic: its intraclass correlation and observed and simulated design effects.
+
+    The simulated stage of ``sizes[stage]`` trials is cut ``per_fruit`` segments to a fruit;
+    the observed one of the targets' trials over the fruits the targets file gives
+    (``[fruits]``, spread evenly), or else cut as the simulated one. ``(0, 1, 1)`` with one
+    segment a fruit.
+    """
+    out: dict[str, tuple[float, float, float]] = {}
+    for n in names:
+        rho = count_icc(done, n, per_fruit)
+        if rho == 0.0:
+            out[n] = (0.0, 1.0, 1.0)
+            continue
+        stage = STATISTICS[n].stage
+        n_obs = targets.trials(n)
+        fruits = targets.fruits_of(n)
+        observed = (
+            session_clusters(n_obs, per_fruit) if fruits is None else even_clusters(n_obs, fruits)
+        )
+        out[n] = (
+            rho,
+            design_effect(observed, rho),
+            design_effect(session_clusters(int(sizes[stage]), per_fruit), rho),
+        )
+    return out
+
+
+def count_icc(done: Sequence[dict], name: str, per_fruit: int) -> float:
+    """The intraclass correlation of count statistic ``name``'s outcome within a fruit.
+
+    From the stored stage outcomes of the replicates ``done`` (each ``result["outcomes"]``
+    in trial order; :func:`~edgecut.calibrate.clustering.intraclass_correlation`); 0 with
+    one segment a fruit or no replicate that ran the stage.
+    """
+    if per_fruit == 1:
+        return 0.0
+    stage, quantity = name.split(".", 1)
+    outcome = COUNT_OUTCOMES[quantity]
+    stages = [
+        [o == outcome for o in r["result"]["outcomes"][stage]]
+        for r in done
+        if stage in r["result"].get("outcomes", {})
+    ]
+    return intraclass_correlation(stages, per_fruit)

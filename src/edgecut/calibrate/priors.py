@@ -247,6 +247,10 @@ class Priors(_Model):
         _merge(tree, copy.deepcopy(self.models[model].scenario))
         return tree
 
+    def segments_per_fruit(self, base: Scenario, model: str) -> int:
+        """``model``'s ``[fruit] segments_per_fruit`` on ``base`` (no parameter moves it)."""
+        return int(self.merged(base, model).get("fruit", {}).get("segments_per_fruit", 1))
+
     def scenario_factory(
         self, base: Scenario, model: str
     ) -> Callable[[dict[str, float]], Scenario]:

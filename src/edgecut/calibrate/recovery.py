@@ -78,9 +78,19 @@ def recovery_study(
         if not sims:
             continue
         emulators[m] = rebuild_waves(sims, fitted, seed=s["seed"], restarts=s["restarts"])[0]
-        nm = noise_model(reps, fitted, targets, sizes, settings, pool=every_rep)
+        nm = noise_model(
+            reps,
+            fitted,
+            targets,
+            sizes,
+            settings,
+            pool=every_rep,
+            per_fruit=priors.segments_per_fruit(scenario, m),
+        )
         # The hidden targets: the calibration's sizes, one Table I split.
-        noise[m] = dataclasses.replace(nm, obs_trials=list(nm.sim_trials), obs_splits=1)
+        noise[m] = dataclasses.replace(
+            nm, obs_trials=list(nm.sim_trials), obs_splits=1, obs_design=list(nm.sim_design)
+        )
     rows = list(csv.DictReader((out / "posterior.csv").open()))
     weights = np.array([float(r["weight"]) for r in rows])
     rng = np.random.default_rng(np.random.SeedSequence([seed, 4242]))

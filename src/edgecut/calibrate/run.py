@@ -38,7 +38,7 @@ import numpy as np
 
 from edgecut.calibrate.emulate import CUTOFF
 from edgecut.calibrate.history import history_match, valid_points, validator
-from edgecut.calibrate.noise import NoiseModel, noise_model
+from edgecut.calibrate.noise import NoiseModel, count_designs, noise_model
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.runner import Runner, clean, write_json
 from edgecut.calibrate.simulate import SimulationTask
@@ -195,8 +195,12 @@ def calibrate(
         replicates[m] = runner.run(jobs, f"noise {m}")
         say(f"noise study ({m}): {settings.replicates} replicate protocols at the prior centre")
     pool = [r for m in models for r in replicates[m]]
+    per_fruit = {m: priors.segments_per_fruit(scenario, m) for m in models}
     noise: dict[str, NoiseModel] = {
-        m: noise_model(replicates[m], fitted, targets, sizes, settings, pool=pool) for m in models
+        m: noise_model(
+            replicates[m], fitted, targets, sizes, settings, pool=pool, per_fruit=per_fruit[m]
+        )
+        for m in models
     }
 
     # 2. History matching, in nested waves.
@@ -268,6 +272,15 @@ def calibrate(
                 n_sim=int(sizes[stage]),
                 draws=settings.tail_draws,
                 seed=settings.seed,
+                designs={
+                    m: {
+                        n: d[1:]
+                        for n, d in count_designs(
+                            replicates[m], counts, targets, sizes, per_fruit[m]
+                        ).items()
+                    }
+                    for m in alive
+                },
             )
             for name, t in tails.items():
                 say(
@@ -362,7 +375,22 @@ _RESUMABLE = ("waves", "sampler", "draws")
 
 
 def _without_waves(plan: dict[str, Any]) -> dict[str, Any]:
-    """The plan without the settings a resume may change (:data:`_RESUMABLE`)."""
+    """The plan without what a resume may change or what changes nothing.
+
+    The settings of :data:`_RESUMABLE`; and the targets' ``fruits`` when no model cuts
+    more than one segment a fruit (the observed fruits then enter no design effect).
+    """
     out = dict(plan)
     out["settings"] = {k: v for k, v in plan.get("settings", {}).items() if k not in _RESUMABLE}
+    if "fruits" in out.get("targets", {}) and not _in_sessions(plan):
+        out["targets"] = {k: v for k, v in out["targets"].items() if k != "fruits"}
     return out
+
+
+def _in_sessions(plan: dict[str, Any]) -> bool:
+    """Whether a plan's scenario, or a model's overrides, cut more than one segment a fruit."""
+    per_fruit = [plan.get("scenario", {}).get("fruit", {}).get("segments_per_fruit", 1)]
+    for model in plan.get("priors", {}).get("models", {}).values():
+        fruit = model.get("scenario", {}).get("fruit", {})
+        per_fruit.append(fruit.get("segments_per_fruit", per_fruit[0]))
+    return any(int(k) > 1 for k in per_fruit)

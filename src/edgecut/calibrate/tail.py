@@ -31,15 +31,27 @@ _NODES, _WEIGHTS = np.polynomial.hermite_e.hermegauss(32)
 _WEIGHTS = _WEIGHTS / _WEIGHTS.sum()
 
 
-def count_tail(mean: np.ndarray, var: np.ndarray, n_obs: int, k_obs: int, n_sim: int) -> np.ndarray:
+def count_tail(
+    mean: np.ndarray,
+    var: np.ndarray,
+    n_obs: int,
+    k_obs: int,
+    n_sim: int,
+    *,
+    obs_design: float = 1.0,
+    sim_design: float = 1.0,
+) -> np.ndarray:
     """``P(X >= k_obs)`` for ``X ~ Binomial(n_obs, p)``, ``p ~ N(mean, var + p(1-p)/n_sim)``.
 
     ``mean`` and ``var`` (m,) are an emulator's mean and latent variance of a count
     fraction; ``p(1-p)/n_sim`` is the draw of the ``n_sim`` common fruits the emulator
     learned (what separates the common-fruits statistic from the world's own rate). ``p``
     is clipped to [0, 1]; the Gaussian is integrated by 32-point Gauss-Hermite quadrature.
+    In a fruit session the segments of one fruit are alike: the common fruits' draw is
+    ``sim_design`` times the binomial one, and ``X`` the beta-binomial whose variance is
+    ``obs_design`` times the binomial's (:func:`~edgecut.calibrate.clustering.count_sf`).
     """
-    from scipy.stats import binom
+    from edgecut.calibrate.clustering import count_sf
 
     if n_obs < 1 or not 0 <= k_obs <= n_obs or n_sim < 1:
         raise InvalidValueError(
@@ -49,9 +61,9 @@ def count_tail(mean: np.ndarray, var: np.ndarray, n_obs: int, k_obs: int, n_sim:
     mean = np.asarray(mean, dtype=np.float64).ravel()
     var = np.asarray(var, dtype=np.float64).ravel()
     m = np.clip(mean, 0.0, 1.0)
-    sd = np.sqrt(np.maximum(var, 0.0) + m * (1.0 - m) / n_sim)
+    sd = np.sqrt(np.maximum(var, 0.0) + sim_design * m * (1.0 - m) / n_sim)
     p = np.clip(mean[:, None] + sd[:, None] * _NODES[None, :], 0.0, 1.0)
-    return np.asarray(binom.sf(k_obs - 1, n_obs, p) @ _WEIGHTS)
+    return np.asarray(count_sf(k_obs, n_obs, p, obs_design) @ _WEIGHTS)
 
 
 def held_out_emulators(
@@ -99,13 +111,22 @@ def tail_probabilities(
     *,
     draws: int,
     seed: int,
+    designs: dict[str, dict[str, tuple[float, float]]] | None = None,
 ) -> dict[str, dict[str, Any]]:
     """Per held-out count statistic, the prior's and the posterior's ``P(X >= observed)``.
 
     The prior: ``draws`` uniform points of each model's unit cube that make a valid
     scenario, the models at equal prior odds. The posterior: each model's samples and
     weights times its posterior probability. Both through the held-out emulators.
+    ``designs`` gives, per model and statistic, its ``(observed, simulated)`` design
+    effects in a fruit session (:func:`count_tail`); none given: 1, the binomial.
     """
+    designs = designs or {}
+
+    def tail(m: str, name: str, mean: np.ndarray, var: np.ndarray, k_obs: int) -> np.ndarray:
+        d_obs, d_sim = designs.get(m, {}).get(name, (1.0, 1.0))
+        return count_tail(mean, var, n_obs, k_obs, n_sim, obs_design=d_obs, sim_design=d_sim)
+
     rng = np.random.default_rng(np.random.SeedSequence([seed, 31]))
     out: dict[str, dict[str, Any]] = {}
     models = [m for m in priors.model_names if m in emulators]
@@ -124,7 +145,7 @@ def tail_probabilities(
             if len(prior_x[m]) == 0:
                 continue
             mean, var = emulators[m].predict(prior_x[m])
-            per_model[m] = float(np.mean(count_tail(mean[:, j], var[:, j], n_obs, k_obs, n_sim)))
+            per_model[m] = float(np.mean(tail(m, name, mean[:, j], var[:, j], k_obs)))
             prior_p.append(per_model[m])
         post_p = 0.0
         post_models: dict[str, float] = {}
@@ -133,8 +154,8 @@ def tail_probabilities(
                 continue
             j = emulators[m].names.index(name)
             mean, var = emulators[m].predict(samples)
-            tail = count_tail(mean[:, j], var[:, j], n_obs, k_obs, n_sim)
-            post_models[m] = float(np.sum(tail * posterior.weights[m]))
+            sf = tail(m, name, mean[:, j], var[:, j], k_obs)
+            post_models[m] = float(np.sum(sf * posterior.weights[m]))
             post_p += posterior.model_probability.get(m, 0.0) * post_models[m]
         out[name] = {
             "observed_count": k_obs,

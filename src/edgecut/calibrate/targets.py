@@ -27,7 +27,7 @@ from pydantic import (
 from edgecut._file_errors import KeyProblem
 from edgecut.calibrate.files import read_toml, validated
 
-__all__ = ["STATISTICS", "Statistic", "Targets", "load_targets"]
+__all__ = ["STATISTICS", "Fruits", "Statistic", "Targets", "load_targets"]
 
 
 @dataclass(frozen=True)
@@ -127,6 +127,18 @@ class Sizes(_Model):
                 f"n_folds={self.n_folds}",
             )
         return self
+
+
+class Fruits(_Model):
+    """How many fruits a stage's trials were cut from (its segments share a fruit).
+
+    A stage left out (``None``) was cut as the simulated scenario cuts it (``[fruit]
+    segments_per_fruit``): the observed count is assumed as clustered as the simulated one.
+    """
+
+    nominal: int | None = Field(None, ge=1)
+    dataset: int | None = Field(None, ge=1)
+    closed_loop: int | None = Field(None, ge=1)
 
 
 class NominalTargets(_Model):
@@ -231,6 +243,8 @@ class Targets(_Model):
     name: str = "targets"
     source: str = ""
     sizes: Sizes = Sizes()
+    fruits: Fruits = Fruits()
+    """The fruits behind each stage's trials, where the source gives them."""
     nominal: NominalTargets | None = None
     dataset: DatasetTargets | None = None
     table1: TableOneTargets | None = None
@@ -249,6 +263,13 @@ class Targets(_Model):
                     f"must name a statistic this file gives ({', '.join(given)}); got {name!r}",
                 )
         s = self.sizes
+        for stage in ("nominal", "dataset", "closed_loop"):
+            f = getattr(self.fruits, stage)
+            if f is not None and f > getattr(s, stage):
+                raise KeyProblem(
+                    f"fruits.{stage}",
+                    f"{f} fruits exceed the stage's {getattr(s, stage)} trials (sizes.{stage})",
+                )
         if self.nominal is not None:
             used = sum(
                 v or 0 for v in (self.nominal.success, self.nominal.stuck, self.nominal.torn)
@@ -355,6 +376,11 @@ class Targets(_Model):
             if STATISTICS[n].fitted and n not in derived and not self.held_out(n)
         ]
 
+    def fruits_of(self, name: str) -> int | None:
+        """The fruits behind a count statistic's trials, if the file gives them."""
+        stage = STATISTICS[name].stage
+        return None if stage == "table1" else getattr(self.fruits, stage)
+
     def trials(self, name: str) -> int:
         """The number of trials behind a count statistic (its stage's size)."""
         stage = STATISTICS[name].stage
@@ -362,7 +388,10 @@ class Targets(_Model):
 
     def to_dict(self) -> dict[str, Any]:
         """The file's content, JSON-safe (what a calibration folder keeps)."""
-        return self.model_dump(mode="json", exclude_none=True)
+        out = self.model_dump(mode="json", exclude_none=True)
+        if not out.get("fruits"):  # none given: the plan of a calibration before the key
+            out.pop("fruits", None)
+        return out
 
 
 def load_targets(path: str | Path) -> Targets:
