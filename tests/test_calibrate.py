@@ -280,6 +280,9 @@ def test_calibrate_quick_runs_end_to_end_and_resumes_to_the_same_files(tmp_path:
     ]
     for world in [*(out / "ensemble").iterdir(), out / "representative.toml"]:
         load_scenario(world)  # a whole, valid scenario
+        header = world.read_text().split("\n[", 1)[0]
+        assert "# Conditioned on: targets 'paper'" in header  # what it is conditioned on
+        assert "held out, predicted only: closed_loop.success" in header
     for name in ("dataset.success", "closed_loop.success", "table1.test_sensitivity"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
     assert "closed_loop.success" in summary["predictive"]

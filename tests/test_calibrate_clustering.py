@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -203,3 +204,26 @@ def test_a_resume_ignores_observed_fruits_that_enter_no_design() -> None:
     assert _without_waves({**stored, "scenario": sessions["scenario"]}) != _without_waves(sessions)
     model = {"models": {"a": {"scenario": {"fruit": {"segments_per_fruit": 4}}}}}
     assert _without_waves({**stored, "priors": model}) != _without_waves({**new, "priors": model})
+
+
+def test_a_worlds_header_says_what_it_is_conditioned_on() -> None:
+    from edgecut.calibrate.ensemble import conditioning
+    from edgecut.calibrate.priors import load_priors
+    from edgecut.config import load_scenario, with_segments_per_fruit
+
+    targets = targets_from_dict(
+        {
+            "name": "t",
+            "source": "a paper",
+            "nominal": {"success": 2, "stuck": 7},
+            "dataset": {"success": 55},
+        }
+    )
+    root = Path(__file__).resolve().parents[1]
+    priors = load_priors(root / "configs/priors/paper.toml")
+    base = load_scenario(root / "configs/calibrated/base.toml")
+    text = conditioning(targets, ["nominal.success", "dataset.success"], priors, base)
+    assert "targets 't' (a paper)" in text and "fitted: nominal.success, dataset.success" in text
+    assert "held out, predicted only: nominal.stuck" in text and "one fruit a trial" in text
+    sessions = conditioning(targets, [], priors, with_segments_per_fruit(base, 4))
+    assert "4 segments of each fruit in turn" in sessions

@@ -24,6 +24,7 @@ from edgecut.exceptions import ConfigError, InvalidValueError
 
 __all__ = [
     "World",
+    "conditioning",
     "load_worlds",
     "representative",
     "to_toml",
@@ -69,10 +70,35 @@ def to_toml(data: dict[str, Any], header: str = "") -> str:
     return "\n".join(lines).strip("\n") + "\n"
 
 
+def conditioning(targets: Any, fitted: Sequence[str], priors: Priors, base: Scenario) -> str:
+    """What a calibration's worlds are conditioned on, for their files' headers.
+
+    The targets file (its name and source), the statistics fitted and those held out, the
+    priors file and the scenario it started from (with its segments per fruit).
+    """
+    held = [n for n in targets.observed() if n not in fitted]
+    per_fruit = base.fruit.segments_per_fruit
+    cut = "one fruit a trial" if per_fruit == 1 else f"{per_fruit} segments of each fruit in turn"
+    lines = [
+        f"Conditioned on: targets {targets.name!r} ({targets.source or 'no source given'}),",
+        f"  fitted: {', '.join(fitted)};",
+        f"  held out, predicted only: {', '.join(held) if held else 'none'};",
+        f"  priors {priors.name!r}; scenario {base.name!r}, {cut}.",
+    ]
+    return "\n".join(lines)
+
+
 def write_ensemble(
-    folder: Path, priors: Priors, base: Scenario, draws: Sequence[tuple[str, np.ndarray]]
+    folder: Path,
+    priors: Priors,
+    base: Scenario,
+    draws: Sequence[tuple[str, np.ndarray]],
+    conditioned: str = "",
 ) -> list[Path]:
-    """Write one scenario file per posterior draw into ``folder``; return their paths."""
+    """Write one scenario file per posterior draw into ``folder``; return their paths.
+
+    ``conditioned`` (:func:`conditioning`) goes into each file's header.
+    """
     from edgecut.store.atomic import atomic_write
 
     paths = []
@@ -87,6 +113,7 @@ def write_ensemble(
         header = "\n".join(
             [
                 f"Posterior ensemble world {k}: model {model!r}, drawn by edgecut calibrate.",
+                *([conditioned] if conditioned else []),
                 *(f"{n} = {v:.6g}" for n, v in values.items()),
             ]
         )
@@ -114,8 +141,13 @@ def representative(priors: Priors, post: Any) -> tuple[str, dict[str, float]]:
     return model, values
 
 
-def write_representative(path: Path, priors: Priors, base: Scenario, post: Any) -> Path:
-    """Write the representative world (:func:`representative`) as a scenario file."""
+def write_representative(
+    path: Path, priors: Priors, base: Scenario, post: Any, conditioned: str = ""
+) -> Path:
+    """Write the representative world (:func:`representative`) as a scenario file.
+
+    ``conditioned`` (:func:`conditioning`) goes into its header.
+    """
     from edgecut.store.atomic import atomic_write
 
     model, values = representative(priors, post)
@@ -127,6 +159,7 @@ def write_representative(path: Path, priors: Priors, base: Scenario, post: Any) 
     header = "\n".join(
         [
             f"Representative world: model {model!r}, posterior medians (edgecut calibrate).",
+            *([conditioned] if conditioned else []),
             *(f"{n} = {v:.6g}" for n, v in values.items()),
         ]
     )

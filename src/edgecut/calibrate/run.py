@@ -300,10 +300,11 @@ def calibrate(
         for k, (m, u) in enumerate(draws)
     ]
     predictive = runner.run(jobs, "predictive", replace_stale=True)
-    from edgecut.calibrate.ensemble import write_ensemble, write_representative
+    from edgecut.calibrate.ensemble import conditioning, write_ensemble, write_representative
 
-    ensemble = write_ensemble(out / "ensemble", priors, scenario, draws[: settings.ensemble])
-    write_representative(out / "representative.toml", priors, scenario, post)
+    given = conditioning(targets, fitted, priors, scenario)
+    ensemble = write_ensemble(out / "ensemble", priors, scenario, draws[: settings.ensemble], given)
+    write_representative(out / "representative.toml", priors, scenario, post, given)
     summary = summarise(
         targets, fitted, hm, post, predictive, noise, tails, held_checks, runner.count, settings
     )
