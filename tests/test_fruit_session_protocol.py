@@ -17,7 +17,8 @@ from edgecut.protocol.summary import clustered_rate, clustered_records, segment_
 from edgecut.report import tables_markdown
 from edgecut.store import TrialStore
 
-TINY = ProtocolSizes(nominal=1, dataset=8, n_test=2, n_folds=2, closed_loop=1)
+# The paper's stages keep their trial counts at K = 2: 16 dataset trials are 8 fruits.
+TINY = ProtocolSizes(nominal=2, dataset=16, n_test=4, n_folds=2, closed_loop=2)
 
 
 @pytest.fixture(scope="module")
@@ -28,11 +29,11 @@ def session_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, dict]:
     return out, result.results
 
 
-def test_reproduce_counts_fruits_and_reports_the_clustered_test(
+def test_reproduce_keeps_the_stages_trials_and_reports_the_clustered_test(
     session_run: tuple[Path, dict],
 ) -> None:
     out, results = session_run
-    assert results["segments_per_fruit"] == 2 and results["sizes"]["dataset"] == 8
+    assert results["segments_per_fruit"] == 2 and results["sizes"]["dataset"] == 16
     paired = results["paired"]
     assert (paired["n"], paired["fruits"], paired["segments_per_fruit"]) == (6, 3, 2)
     assert set(paired["clustered"]) == set(paired["mcnemar"])
@@ -42,7 +43,8 @@ def test_reproduce_counts_fruits_and_reports_the_clustered_test(
         lo, hi = c["difference_ci"]
         assert lo <= c["difference"] <= hi
     assert paired["success_bound"]["fruits"] == 6  # the bound per segment
-    # Every stage ran K trials per fruit, each stored with its fruit and segment.
+    # Every stage's trials were cut K to a fruit, each stored with its fruit and segment;
+    # the paired stage's 3 fruits are 6 trials.
     for stage, n in (("nominal", 2), ("dataset", 16), ("closed_loop", 2), ("paired_open", 6)):
         recs = [TrialStore(out / "store" / stage).read(i) for i in range(n)]
         assert [(r.fruit_index, r.segment_index) for r in recs] == [

@@ -44,7 +44,8 @@ SEGMENTS = typer.Option(
     None,
     "--segments-per-fruit",
     help="Cut K segments of each fruit in turn (a fruit session; default: the scenario's "
-    "\\[fruit] segments_per_fruit, 1): counts of fruits run K trials each.",
+    "\\[fruit] segments_per_fruit, 1): --trials and --paired count fruits of K trials; the "
+    "paper's stages keep their trial counts.",
 )
 WORKERS = typer.Option(1, "--workers", "-j", min=1, help="Local worker processes.")
 

@@ -174,13 +174,15 @@ def reproduce(
     check_scenario_controller(scenario, repr(scenario.name))
     if paired < 0:
         raise InvalidValueError(f"paired must be >= 0; got {paired}")
-    per_fruit = scenario.fruit.segments_per_fruit  # a stage of n fruits runs n K trials
     improved = scenario.control.controller if improved is None else improved
     improved_spec = None if improved == "none" else controller_spec(improved)
     if ablation and not paired:
         raise InvalidValueError("ablation needs paired > 0 (the fruits every controller runs on)")
     run = _Stages(Path(out), workers, scheduler, resume, progress, log or (lambda _msg: None))
-    trials = _per_fruit_sizes(sizes, per_fruit)
+    # The paper's stages keep their trial counts whatever the fruit session: "50 trials ...
+    # in a total of 12 different grapefruits" (at K segments a fruit, trial i is segment
+    # i % K of fruit i // K, as the calibration simulates them); --paired counts fruits.
+    trials = sizes
     if scheduler is None:
         start_local_workers(workers)  # their imports overlap the demonstration's fit
     run.out.mkdir(parents=True, exist_ok=True)
@@ -318,19 +320,6 @@ class NamedControllers:
         return TrialSpec(self.scenario, self.base.dmp_dict, None, seed=campaign_seed)
 
 
-def _per_fruit_sizes(sizes: ProtocolSizes, per_fruit: int) -> ProtocolSizes:
-    """The stages' trial counts: ``sizes`` counts fruits, each cut in ``per_fruit`` segments."""
-    if per_fruit == 1:
-        return sizes
-    return ProtocolSizes(
-        nominal=sizes.nominal * per_fruit,
-        dataset=sizes.dataset * per_fruit,
-        n_test=sizes.n_test * per_fruit,
-        n_folds=sizes.n_folds,
-        closed_loop=sizes.closed_loop * per_fruit,
-    )
-
-
 def _paired_stage(
     run: _Stages, named: NamedControllers, p_seed: int, fruits: int, extra: list[str]
 ) -> dict[str, Any]:
@@ -445,7 +434,7 @@ def _results(
         }
     if paired is not None:
         results["paired"] = paired
-    if scenario.fruit.segments_per_fruit > 1:  # the sizes count fruits of K segments
+    if scenario.fruit.segments_per_fruit > 1:  # the stages' trials cut K to a fruit
         results["segments_per_fruit"] = scenario.fruit.segments_per_fruit
     results["stages_s"] = run.seconds
     results["wall_s"] = time.perf_counter() - run.started
