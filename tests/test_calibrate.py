@@ -286,6 +286,9 @@ def test_calibrate_quick_runs_end_to_end_and_resumes_to_the_same_files(tmp_path:
     for name in ("dataset.success", "closed_loop.success", "table1.test_sensitivity"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
     assert "closed_loop.success" in summary["predictive"]
+    # one segment a fruit: the design check holds the binomial (design effect 1)
+    check = summary["design_check"]["wall"]["dataset.success"]
+    assert check["design_effect"] == 1.0 and check["ratio"] == check["binomial_ratio"]
     assert summary["predictive"]["closed_loop.success"]["held_out"]
     # The held-out closed loop, simulated in every wave, is emulated over the prior and the
     # posterior; each wave after the first checks the earlier emulators out of sample.

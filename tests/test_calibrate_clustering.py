@@ -13,13 +13,14 @@ from hypothesis import strategies as st
 from scipy.stats import betabinom, binom
 
 from edgecut.calibrate.clustering import (
+    count_designs,
     count_sf,
     design_effect,
     even_clusters,
     intraclass_correlation,
     session_clusters,
 )
-from edgecut.calibrate.noise import NoiseModel, count_designs, noise_model
+from edgecut.calibrate.noise import NoiseModel, noise_model
 from edgecut.calibrate.tail import count_tail
 from edgecut.calibrate.targets import targets_from_dict
 from edgecut.exceptions import ConfigError, InvalidValueError
@@ -227,3 +228,24 @@ def test_a_worlds_header_says_what_it_is_conditioned_on() -> None:
     assert "held out, predicted only: nominal.stuck" in text and "one fruit a trial" in text
     sessions = conditioning(targets, [], priors, with_segments_per_fruit(base, 4))
     assert "4 segments of each fruit in turn" in sessions
+
+
+def test_the_design_check_passes_the_right_design_and_fails_the_binomial() -> None:
+    from edgecut.calibrate.clustering import design_check
+
+    rng = np.random.default_rng(8)
+    sizes = {"nominal": 10, "dataset": 200, "n_test": 4, "n_folds": 4, "closed_loop": 12}
+    reps = []
+    for _ in range(60):
+        y = clustered_stage(rng, 50, 4, 0.5, 0.5)
+        stats = {"dataset.success": float(np.mean(y))}
+        outcomes = {"dataset": ["success" if v else "stuck_in_peel" for v in y]}
+        reps.append({"result": {"statistics": stats, "outcomes": outcomes}})
+    targets = targets_from_dict(
+        {"sizes": {"dataset": 200, "n_test": 4, "n_folds": 4}, "dataset": {"success": 100}}
+    )
+    designs = count_designs(reps, ["dataset.success"], targets, sizes, 4)
+    check = design_check(reps, ["dataset.success"], sizes, designs)["dataset.success"]
+    assert check["design_effect"] == pytest.approx(2.5, abs=0.3)  # 1 + 3 * 0.5
+    assert check["inside"] and not check["binomial_inside"]
+    assert check["binomial_ratio"] > check["interval95"][1]

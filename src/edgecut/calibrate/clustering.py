@@ -15,19 +15,26 @@ the simulator cuts trial ``i`` as segment ``i % K`` of fruit ``i // K``
 - :func:`design_effect` is the factor ``1 + (Σ m_i² / n - 1) ρ`` by which clustering in
   fruits of ``m_i`` segments multiplies a count's binomial variance (Kish, *Survey
   Sampling*, 1965, §5.4, for unequal clusters);
-- :func:`count_sf` is ``P(X >= k)`` for such a count, a beta-binomial of the same variance.
+- :func:`count_sf` is ``P(X >= k)`` for such a count, a beta-binomial of the same variance;
+- :func:`design_check` checks the design effect against the noise study's own spread.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
+from edgecut.calibrate.targets import STATISTICS, Targets
 from edgecut.exceptions import InvalidValueError
 
 __all__ = [
+    "COUNT_OUTCOMES",
+    "count_designs",
+    "count_icc",
     "count_sf",
+    "design_check",
     "design_effect",
     "even_clusters",
     "intraclass_correlation",
@@ -142,3 +149,117 @@ def count_sf(k: int, n: int, p: np.ndarray, design: float = 1.0) -> np.ndarray:
     out = np.asarray(betabinom.sf(k - 1, n, q * s, (1.0 - q) * s))
     # The clip keeps a and b positive; at p exactly 0 or 1 the count is certain.
     return np.where(p <= 0.0, float(k <= 0), np.where(p >= 1.0, 1.0, out))
+
+
+COUNT_OUTCOMES = {
+    "success": "success",
+    "stuck": "stuck_in_peel",
+    "torn": "segment_torn",
+    "early_peel_failures": "stuck_in_peel",
+}
+"""The trial outcome each count statistic counts, for its intraclass correlation. The
+early peel failures' is the stuck one's (a stage's stored outcomes carry no times)."""
+
+
+def count_designs(
+    done: Sequence[dict],
+    names: Sequence[str],
+    targets: Targets,
+    sizes: dict[str, int],
+    per_fruit: int,
+) -> dict[str, tuple[float, float, float]]:
+    """Per count statistic: its intraclass correlation and observed and simulated design effects.
+
+    The simulated stage of ``sizes[stage]`` trials is cut ``per_fruit`` segments to a fruit;
+    the observed one of the targets' trials over the fruits the targets file gives
+    (``[fruits]``, spread evenly), or else cut as the simulated one. ``(0, 1, 1)`` with one
+    segment a fruit.
+    """
+    out: dict[str, tuple[float, float, float]] = {}
+    for n in names:
+        rho = count_icc(done, n, per_fruit)
+        if rho == 0.0:
+            out[n] = (0.0, 1.0, 1.0)
+            continue
+        stage = STATISTICS[n].stage
+        n_obs = targets.trials(n)
+        fruits = targets.fruits_of(n)
+        observed = (
+            session_clusters(n_obs, per_fruit) if fruits is None else even_clusters(n_obs, fruits)
+        )
+        out[n] = (
+            rho,
+            design_effect(observed, rho),
+            design_effect(session_clusters(int(sizes[stage]), per_fruit), rho),
+        )
+    return out
+
+
+def count_icc(done: Sequence[dict], name: str, per_fruit: int) -> float:
+    """The intraclass correlation of count statistic ``name``'s outcome within a fruit.
+
+    From the stored stage outcomes of the replicates ``done`` (each ``result["outcomes"]``
+    in trial order; :func:`~edgecut.calibrate.clustering.intraclass_correlation`); 0 with
+    one segment a fruit or no replicate that ran the stage.
+    """
+    if per_fruit == 1:
+        return 0.0
+    stage, quantity = name.split(".", 1)
+    outcome = COUNT_OUTCOMES[quantity]
+    stages = [
+        [o == outcome for o in r["result"]["outcomes"][stage]]
+        for r in done
+        if stage in r["result"].get("outcomes", {})
+    ]
+    return intraclass_correlation(stages, per_fruit)
+
+
+def design_check(
+    done: Sequence[dict],
+    names: Sequence[str],
+    sizes: dict[str, int],
+    designs: dict[str, tuple[float, float, float]],
+) -> dict[str, dict[str, Any]]:
+    """The design effect's own check: the noise study's spread against the model's.
+
+    The replicates ``done`` are whole protocols at one parameter set, each on fresh
+    fruits, so the sample variance ``s²`` of a count fraction over them estimates the
+    simulated side's variance, which the noise model says is ``d_sim p(1-p) / n_sim`` at
+    their mean ``p``. ``(r - 1) s² / σ²`` is then about χ² with ``r - 1`` degrees of
+    freedom: the model's variance passes when ``s² / σ²`` lies inside that law's central
+    95 % (``interval95``, of the ratio). The binomial's ratio (``d = 1``) is given beside
+    it, the check that clustering is needed at all.
+    """
+    from scipy.stats import chi2
+
+    out: dict[str, dict[str, Any]] = {}
+    for n in names:
+        stage = STATISTICS[n].stage
+        vals = [
+            float(r["result"]["statistics"][n])
+            for r in done
+            if r["result"]["statistics"].get(n) is not None
+            and np.isfinite(r["result"]["statistics"][n])
+        ]
+        if len(vals) < 3:
+            continue
+        k = len(vals)
+        p = float(np.mean(vals))
+        s2 = float(np.var(vals, ddof=1))
+        binomial = max(p * (1.0 - p), 0.25 / sizes[stage] ** 2) / sizes[stage]
+        d_sim = designs.get(n, (0.0, 1.0, 1.0))[2]
+        lo, hi = (float(chi2.ppf(q, k - 1) / (k - 1)) for q in (0.025, 0.975))
+        ratio = s2 / (d_sim * binomial)
+        out[n] = {
+            "replicates": k,
+            "mean": p,
+            "variance": s2,
+            "model_variance": d_sim * binomial,
+            "design_effect": d_sim,
+            "ratio": ratio,
+            "binomial_ratio": s2 / binomial,
+            "interval95": [lo, hi],
+            "inside": bool(lo <= ratio <= hi),
+            "binomial_inside": bool(lo <= s2 / binomial <= hi),
+        }
+    return out

@@ -37,12 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from edgecut.calibrate.clustering import (
-    design_effect,
-    even_clusters,
-    intraclass_correlation,
-    session_clusters,
-)
+from edgecut.calibrate.clustering import count_designs
 from edgecut.calibrate.simulate import vector
 from edgecut.calibrate.targets import STATISTICS, Targets
 from edgecut.exceptions import InvalidValueError
@@ -50,8 +45,6 @@ from edgecut.exceptions import InvalidValueError
 __all__ = [
     "SHARED_DATASET",
     "NoiseModel",
-    "count_designs",
-    "count_icc",
     "log_density",
     "noise_model",
     "shrunk_correlation",
@@ -350,8 +343,8 @@ def noise_model(
             centred on its own model's mean (``meta["model"]``). Default: ``done``.
         per_fruit: The simulated scenario's segments per fruit (``[fruit]
             segments_per_fruit``): above 1, each count's intraclass correlation is
-            estimated from ``done``'s stage outcomes (:func:`count_icc`) and both sides'
-            design effects follow.
+            estimated from ``done``'s stage outcomes and both sides' design effects
+            follow (:func:`~edgecut.calibrate.clustering.count_designs`).
 
     Returns:
         The split and dataset variances of Table I from ``done`` (an undefined Table I at
@@ -429,56 +422,3 @@ COUNT_OUTCOMES = {
 }
 """The trial outcome each count statistic counts, for its intraclass correlation. The
 early peel failures' is the stuck one's (a stage's stored outcomes carry no times)."""
-
-
-def count_designs(
-    done: Sequence[dict],
-    names: Sequence[str],
-    targets: Targets,
-    sizes: dict[str, int],
-    per_fruit: int,
-) -> dict[str, tuple[float, float, float]]:
-    """Per count statistic: its intraclass correlation and observed and simulated design effects.
-
-    The simulated stage of ``sizes[stage]`` trials is cut ``per_fruit`` segments to a fruit;
-    the observed one of the targets' trials over the fruits the targets file gives
-    (``[fruits]``, spread evenly), or else cut as the simulated one. ``(0, 1, 1)`` with one
-    segment a fruit.
-    """
-    out: dict[str, tuple[float, float, float]] = {}
-    for n in names:
-        rho = count_icc(done, n, per_fruit)
-        if rho == 0.0:
-            out[n] = (0.0, 1.0, 1.0)
-            continue
-        stage = STATISTICS[n].stage
-        n_obs = targets.trials(n)
-        fruits = targets.fruits_of(n)
-        observed = (
-            session_clusters(n_obs, per_fruit) if fruits is None else even_clusters(n_obs, fruits)
-        )
-        out[n] = (
-            rho,
-            design_effect(observed, rho),
-            design_effect(session_clusters(int(sizes[stage]), per_fruit), rho),
-        )
-    return out
-
-
-def count_icc(done: Sequence[dict], name: str, per_fruit: int) -> float:
-    """The intraclass correlation of count statistic ``name``'s outcome within a fruit.
-
-    From the stored stage outcomes of the replicates ``done`` (each ``result["outcomes"]``
-    in trial order; :func:`~edgecut.calibrate.clustering.intraclass_correlation`); 0 with
-    one segment a fruit or no replicate that ran the stage.
-    """
-    if per_fruit == 1:
-        return 0.0
-    stage, quantity = name.split(".", 1)
-    outcome = COUNT_OUTCOMES[quantity]
-    stages = [
-        [o == outcome for o in r["result"]["outcomes"][stage]]
-        for r in done
-        if stage in r["result"].get("outcomes", {})
-    ]
-    return intraclass_correlation(stages, per_fruit)

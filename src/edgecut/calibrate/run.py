@@ -36,9 +36,10 @@ from typing import Any
 
 import numpy as np
 
+from edgecut.calibrate.clustering import count_designs, design_check
 from edgecut.calibrate.emulate import CUTOFF
 from edgecut.calibrate.history import history_match, valid_points, validator
-from edgecut.calibrate.noise import NoiseModel, count_designs, noise_model
+from edgecut.calibrate.noise import NoiseModel, noise_model
 from edgecut.calibrate.priors import Priors
 from edgecut.calibrate.runner import Runner, clean, write_json
 from edgecut.calibrate.simulate import SimulationTask
@@ -308,6 +309,16 @@ def calibrate(
     summary = summarise(
         targets, fitted, hm, post, predictive, noise, tails, held_checks, runner.count, settings
     )
+    counts_all = [n for n in observed_all if STATISTICS[n].kind == "count"]
+    summary["design_check"] = {  # the design effects' own check on the noise study
+        m: design_check(
+            replicates[m],
+            counts_all,
+            sizes,
+            count_designs(replicates[m], counts_all, targets, sizes, per_fruit[m]),
+        )
+        for m in models
+    }
     write_json(out / "summary.json", summary)
     from edgecut.calibrate.report import write_report
 
