@@ -412,13 +412,3 @@ def noise_model(
         obs_design,
         sim_design,
     )
-
-
-COUNT_OUTCOMES = {
-    "success": "success",
-    "stuck": "stuck_in_peel",
-    "torn": "segment_torn",
-    "early_peel_failures": "stuck_in_peel",
-}
-"""The trial outcome each count statistic counts, for its intraclass correlation. The
-early peel failures' is the stuck one's (a stage's stored outcomes carry no times)."""
