@@ -203,12 +203,22 @@ def test_the_paired_test_script_pairs_two_stores_by_seed(
     assert "paired on 12 fruits: b = 0" in out and "c = 0" in out and "p = 1" in out
 
 
-def test_the_holdout_check_script_reads_a_calibration_folder(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
-) -> None:
-    out = tmp_path / "cal"
+@pytest.fixture(scope="module")
+def quick_calibration(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A finished ``edgecut calibrate --quick`` folder."""
+    out = tmp_path_factory.mktemp("calibration") / "cal"
     result = RUNNER.invoke(app, ["calibrate", "--quick", "--out", str(out), "--workers", "1"])
     assert result.exit_code == 0, result.output
+    return out
+
+
+def test_the_holdout_check_script_reads_a_calibration_folder(
+    quick_calibration: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    out = quick_calibration
     text = run_script(
         "holdout_check.py", str(out), "--json", str(tmp_path / "h.json"),
         capsys=capsys, monkeypatch=monkeypatch,
@@ -216,3 +226,29 @@ def test_the_holdout_check_script_reads_a_calibration_folder(
     assert "wave 2: within 2 (mean z²), fitted -> corrected; factor" in text
     table = json.loads((tmp_path / "h.json").read_text())
     assert table, "the script wrote an empty table"
+
+
+def test_the_resimulate_script_runs_a_predictive_in_fruit_sessions(
+    quick_calibration: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    sessions = str(ROOT / "configs/calibrated/base-sessions.toml")
+    args = [str(quick_calibration), "--config", sessions, "--out", str(tmp_path / "k4")]
+    text = run_script(
+        "resimulate_predictive.py", *args, "--draws", "2", "--workers", "1",
+        "--json", str(tmp_path / "k4.json"), capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    assert "dataset.success" in text and "observed 0.495" in text
+    assert "closed_loop.success" in text and "at or past it:" in text
+    table = json.loads((tmp_path / "k4.json").read_text())
+    assert table["closed_loop.success"]["tail"]["draws"] == 2
+    for path in sorted((tmp_path / "k4").glob("p*.json")):  # the draws cut 4 to a fruit
+        assert json.loads(path.read_text())["meta"]["config"] == sessions
+    own = str(ROOT / "configs/calibrated/base.toml")
+    with pytest.raises(Exception, match="the calibration's own scenario"):
+        run_script(
+            "resimulate_predictive.py", str(quick_calibration), "--config", own,
+            "--out", str(tmp_path / "same"), capsys=capsys, monkeypatch=monkeypatch,
+        )  # fmt: skip
