@@ -65,12 +65,25 @@ def test_a_bad_check_or_validation_confusion_names_its_key(change: dict, match: 
 
 @pytest.mark.slow
 def test_calibrate_quick_runs_on_every_published_number(tmp_path: Path) -> None:
+    # The paper-consistent calibration's files: every published number, the hold's four
+    # mechanisms, the paper's design of 4 segments a fruit.
     out = tmp_path / "cal"
+    args = ["--targets", str(ALL), "--priors", str(config_dir() / "priors" / "mechanisms.toml")]
+    args += ["--config", str(config_dir() / "calibrated" / "base-sessions.toml")]
     res = CliRunner().invoke(
-        app, ["calibrate", "--quick", "--targets", str(ALL), "--out", str(out), "--workers", "2"]
+        app, ["calibrate", "--quick", *args, "--out", str(out), "--workers", "2"]
     )
     assert res.exit_code == 0, res.output
     summary = json.loads((out / "summary.json").read_text())
+    assert len(summary["model_probability"]) == 4
+    for m, noise in summary["noise"].items():  # each count's design effect, each side
+        assert len(noise["icc"]) == len(noise["obs_design"]) == len(summary["fitted"]), m
+        assert min(noise["obs_design"]) >= 1.0 and min(noise["sim_design"]) >= 1.0
+    # (the quick noise study's 2 replicates are too few for the design check's variance)
+    assert set(summary["design_check"]) == set(summary["model_probability"])
+    world = (out / "representative.toml").read_text()
+    assert "# Conditioned on: targets 'paper-all'" in world
+    assert "4 segments of each fruit in turn" in world and "segments_per_fruit = 4" in world
     assert "closed_loop.success" in summary["fitted"]
     check = summary["predictive"]["closed_loop.early_peel_failures"]
     assert check["held_out"] and not check["fitted"]
