@@ -249,3 +249,6 @@ def test_the_design_check_passes_the_right_design_and_fails_the_binomial() -> No
     assert check["design_effect"] == pytest.approx(2.5, abs=0.3)  # 1 + 3 * 0.5
     assert check["inside"] and not check["binomial_inside"]
     assert check["binomial_ratio"] > check["interval95"][1]
+    for r in reps:  # a count no replicate reached has no spread to check
+        r["result"]["statistics"]["nominal.torn"] = 0.0
+    assert "nominal.torn" not in design_check(reps, ["nominal.torn"], sizes, {})

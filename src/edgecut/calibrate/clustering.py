@@ -228,7 +228,8 @@ def design_check(
     their mean ``p``. ``(r - 1) s² / σ²`` is then about χ² with ``r - 1`` degrees of
     freedom: the model's variance passes when ``s² / σ²`` lies inside that law's central
     95 % (``interval95``, of the ratio). The binomial's ratio (``d = 1``) is given beside
-    it, the check that clustering is needed at all.
+    it, the check that clustering is needed at all. A count that no replicate (or every
+    one) reached has no spread to check and is left out.
     """
     from scipy.stats import chi2
 
@@ -246,6 +247,8 @@ def design_check(
         k = len(vals)
         p = float(np.mean(vals))
         s2 = float(np.var(vals, ddof=1))
+        if s2 == 0.0 and p in (0.0, 1.0):  # every replicate 0 (or all): nothing to check
+            continue
         binomial = max(p * (1.0 - p), 0.25 / sizes[stage] ** 2) / sizes[stage]
         d_sim = designs.get(n, (0.0, 1.0, 1.0))[2]
         lo, hi = (float(chi2.ppf(q, k - 1) / (k - 1)) for q in (0.025, 0.975))
