@@ -282,13 +282,17 @@ def test_calibrate_quick_runs_end_to_end_and_resumes_to_the_same_files(tmp_path:
         load_scenario(world)  # a whole, valid scenario
         header = world.read_text().split("\n[", 1)[0]
         assert "# Conditioned on: targets 'paper'" in header  # what it is conditioned on
-        assert "held out, predicted only: closed_loop.success" in header
+        held = header.split("held out, predicted only: ", 1)[1].split(";", 1)[0]
+        assert "closed_loop.success" in held and "dataset.success" not in held
     for name in ("dataset.success", "closed_loop.success", "table1.test_sensitivity"):
         assert (out / "figures" / f"{name}.png").stat().st_size > 1000
     assert "closed_loop.success" in summary["predictive"]
-    # one segment a fruit: the design check holds the binomial (design effect 1)
-    check = summary["design_check"]["wall"]["dataset.success"]
-    assert check["design_effect"] == 1.0 and check["ratio"] == check["binomial_ratio"]
+    # one segment a fruit: every design effect 1, the binomial (the quick noise study's 2
+    # replicates are too few for the design check)
+    for noise in summary["noise"].values():
+        assert set(noise["obs_design"]) == set(noise["sim_design"]) == {1.0}
+        assert set(noise["icc"]) == {0.0}
+    assert summary["design_check"] == {"wall": {}, "foam": {}}
     assert summary["predictive"]["closed_loop.success"]["held_out"]
     # The held-out closed loop, simulated in every wave, is emulated over the prior and the
     # posterior; each wave after the first checks the earlier emulators out of sample.
