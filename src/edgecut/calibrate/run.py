@@ -204,6 +204,13 @@ def calibrate(
         for m in models
     }
 
+    # Each count's intraclass correlation and design effects, fitted or held out: the
+    # held-out counts' tails and the design check read them.
+    counts_all = [n for n in observed_all if STATISTICS[n].kind == "count"]
+    designs = {
+        m: count_designs(replicates[m], counts_all, targets, sizes, per_fruit[m]) for m in models
+    }
+
     # 2. History matching, in nested waves.
     hm = history_match(priors, scenario, z, fitted, noise, task, runner, settings, rng, out, say)
     write_json(out / "waves.json", hm.waves)
@@ -273,15 +280,7 @@ def calibrate(
                 n_sim=int(sizes[stage]),
                 draws=settings.tail_draws,
                 seed=settings.seed,
-                designs={
-                    m: {
-                        n: d[1:]
-                        for n, d in count_designs(
-                            replicates[m], counts, targets, sizes, per_fruit[m]
-                        ).items()
-                    }
-                    for m in alive
-                },
+                designs={m: {n: designs[m][n][1:] for n in counts} for m in alive},
             )
             for name, t in tails.items():
                 say(
@@ -309,15 +308,8 @@ def calibrate(
     summary = summarise(
         targets, fitted, hm, post, predictive, noise, tails, held_checks, runner.count, settings
     )
-    counts_all = [n for n in observed_all if STATISTICS[n].kind == "count"]
     summary["design_check"] = {  # the design effects' own check on the noise study
-        m: design_check(
-            replicates[m],
-            counts_all,
-            sizes,
-            count_designs(replicates[m], counts_all, targets, sizes, per_fruit[m]),
-        )
-        for m in models
+        m: design_check(replicates[m], counts_all, sizes, designs[m]) for m in models
     }
     write_json(out / "summary.json", summary)
     from edgecut.calibrate.report import write_report
