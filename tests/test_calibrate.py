@@ -212,8 +212,16 @@ def test_a_scenario_written_as_toml_reads_back_the_same(tmp_path: Path) -> None:
 
 
 def test_statistics_of_counts_outcomes_and_early_peel_failures() -> None:
-    def rec(outcome: str, t: float = 3.0) -> SimpleNamespace:
-        return SimpleNamespace(outcome=outcome, success=outcome == "success", outcome_time=t)
+    def rec(outcome: str, t: float = 3.0, entry: float | None = None) -> SimpleNamespace:
+        ticks = np.arange(0.0, 5.0, 0.1)
+        depth = np.zeros(len(ticks)) if entry is None else np.where(ticks >= entry, 1e-3, 0.0)
+        return SimpleNamespace(
+            outcome=outcome,
+            success=outcome == "success",
+            outcome_time=t,
+            t=ticks,
+            truth={"peel_depth": depth},
+        )
 
     nominal = [rec("success"), rec("stuck_in_peel"), rec("stuck_in_peel"), rec("segment_torn")]
     stats, _, model, _ = statistics_of({"nominal": nominal}, Sizes(), 0, 1)
@@ -230,6 +238,11 @@ def test_statistics_of_counts_outcomes_and_early_peel_failures() -> None:
         "closed_loop.success": 0.5,
         "closed_loop.early_peel_failures": 0.25,
     }
+    # Early by the entry that held the blade, not by when the hold was declared: a hold
+    # declared at 2.0 s after an entry at 0.5 s is early; one entered at 1.5 s is not.
+    loop[2] = rec("stuck_in_peel", 2.0, entry=0.5)
+    loop[3] = rec("stuck_in_peel", 2.0, entry=1.5)
+    assert _closed_loop(loop)["closed_loop.early_peel_failures"] == 0.5
 
 
 def test_targets_from_a_store_of_recordings(tmp_path: Path) -> None:

@@ -109,6 +109,8 @@ def test_outcome_summary_counts_failures_by_mode() -> None:
             self.outcome = outcome
             self.success = outcome == "success"
             self.outcome_time = t
+            self.t: list[float] = []
+            self.truth: dict[str, object] = {}
 
     recs = [R("success"), R("success"), R("stuck_in_peel", 0.5), R("segment_torn")]
     s = outcome_summary(recs)  # type: ignore[arg-type]

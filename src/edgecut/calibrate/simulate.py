@@ -34,9 +34,6 @@ __all__ = [
     "vector",
 ]
 
-EARLY_FAILURE_S = 1.0
-"""A closed-loop failure "early" (the paper: "entered the peel at the start of the cut"):
-stuck in the peel before this time (s) of the 5 s path, as the report counts them."""
 
 
 def split_seed(seed: int, k: int) -> int:
@@ -153,10 +150,13 @@ def simulate(task: SimulationTask) -> dict[str, Any]:
 
 
 def _closed_loop(records: Sequence[Any]) -> dict[str, float]:
+    from edgecut.trial import is_early_failure
+
     n = len(records)
-    early = sum(
-        1 for r in records if r.outcome == "stuck_in_peel" and r.outcome_time < EARLY_FAILURE_S
-    )
+    # Stuck in the peel by an entry that began before EARLY_FAILURE_S (failure_onset: the
+    # entry, not the time the hold was declared, which a hold that builds or lets go puts
+    # seconds later), as the report counts them.
+    early = sum(1 for r in records if r.outcome == "stuck_in_peel" and is_early_failure(r))
     return {
         "closed_loop.success": sum(1 for r in records if r.success) / n,
         "closed_loop.early_peel_failures": early / n,

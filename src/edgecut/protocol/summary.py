@@ -16,7 +16,7 @@ import numpy as np
 from edgecut.clustered import cluster_bootstrap_rate, clustered_paired
 from edgecut.exceptions import InvalidValueError
 from edgecut.stats import mcnemar_exact, wilson_interval
-from edgecut.trial import TrialRecord
+from edgecut.trial import TrialRecord, is_early_failure
 
 __all__ = [
     "outcome_summary",
@@ -35,7 +35,7 @@ def outcome_summary(records: Sequence[TrialRecord]) -> dict[str, Any]:
     k = counts.get("success", 0)
     lo, hi = wilson_interval(k, n)
     failures = {m: counts.get(m, 0) for m in ("stuck_in_peel", "segment_torn", "aborted")}
-    early = sum(1 for r in records if not r.success and r.outcome_time < 1.0)
+    early = sum(1 for r in records if is_early_failure(r))
     return {
         "trials": n,
         "success": k,

@@ -46,9 +46,16 @@ from edgecut.trial.loop import (
     run_trial,
     trial_steps,
 )
-from edgecut.trial.record import TrialRecord, label_of
+from edgecut.trial.record import (
+    EARLY_FAILURE_S,
+    TrialRecord,
+    failure_onset,
+    is_early_failure,
+    label_of,
+)
 
 __all__ = [
+    "EARLY_FAILURE_S",
     "N_SNAPSHOTS",
     "Correction",
     "Decision",
@@ -58,6 +65,8 @@ __all__ = [
     "TrialRecord",
     "TrialSteps",
     "as_remembering",
+    "failure_onset",
+    "is_early_failure",
     "label_of",
     "run_trial",
     "trial_steps",

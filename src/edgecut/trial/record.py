@@ -1,4 +1,5 @@
-"""A trial's record (:class:`TrialRecord`), its label, and the per-tick recorder the loop fills."""
+"""A trial's record (:class:`TrialRecord`), its label, when its failure began, and the per-tick
+recorder the loop fills."""
 
 from __future__ import annotations
 
@@ -11,7 +12,14 @@ from edgecut.media import MEDIUM_NAMES
 from edgecut.robot import RobotState, StateBlock
 from edgecut.robot.base import UNKNOWN_OUTCOME
 
-__all__ = ["TrialRecord", "label_of", "Recorder"]
+__all__ = [
+    "EARLY_FAILURE_S",
+    "TrialRecord",
+    "failure_onset",
+    "is_early_failure",
+    "label_of",
+    "Recorder",
+]
 
 
 @dataclass
@@ -107,6 +115,47 @@ def label_of(outcome: str) -> str:
     if outcome == UNKNOWN_OUTCOME:
         return UNKNOWN_OUTCOME
     return "pulp" if outcome in ("success", "segment_torn") else "peel"
+
+
+EARLY_FAILURE_S = 1.0
+"""A failure is "early" when it began before this time (s) of the 5 s path: the paper's
+closed-loop failures all "entered the peel at the start of the cut and propagated deeply
+before the peel could be classified" (Straižys, Burke, Ramamoorthy, "Online DMP
+adaptation")."""
+
+
+def failure_onset(record: TrialRecord) -> float:
+    """When the trial's failure began (s): the entry into the peel that held the blade.
+
+    For a trial that ended ``stuck_in_peel`` with its ground truth recorded, the first tick
+    of the last unbroken run of ticks, at or before the outcome, in which the edge was in
+    the peel (``truth["peel_depth"] > 0``). Under the instant hold that is the entry a few
+    ticks before the hold; under a hold that builds, or one that lets the blade go again
+    (docs/simulator.md, the hold's mechanisms), the outcome comes seconds after the entry
+    that caused it, and its ``outcome_time`` says when the failure was declared, not when
+    it began. A run broken by a tick out of the peel starts again after it, so a blade that
+    left the peel for a tick while still held counts from its re-entry (a later time: the
+    early count is, if anything, too low). Any other outcome, or a record without ground
+    truth (a real arm's), gives ``outcome_time``.
+    """
+    t_out = float(record.outcome_time)
+    depth = record.truth.get("peel_depth") if record.outcome == "stuck_in_peel" else None
+    if depth is None or len(depth) == 0 or len(record.t) != len(depth):
+        return t_out
+    n = int(np.searchsorted(record.t, t_out, side="right"))
+    inside = np.asarray(depth[:n]) > 0.0
+    hits = np.flatnonzero(inside)
+    if hits.size == 0:
+        return t_out
+    last = int(hits[-1])
+    outside = np.flatnonzero(~inside[: last + 1])
+    start = int(outside[-1]) + 1 if outside.size else 0
+    return min(float(record.t[start]), t_out)
+
+
+def is_early_failure(record: TrialRecord) -> bool:
+    """Whether the trial failed, and its failure began before :data:`EARLY_FAILURE_S`."""
+    return not record.success and failure_onset(record) < EARLY_FAILURE_S
 
 
 class Recorder:
