@@ -35,7 +35,6 @@ __all__ = [
 ]
 
 
-
 def split_seed(seed: int, k: int) -> int:
     """The seed of Table I's ``k``-th random split (``k = 0``: ``seed``, as reproduce)."""
     if k == 0:

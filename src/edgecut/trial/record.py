@@ -1,5 +1,4 @@
-"""A trial's record (:class:`TrialRecord`), its label, when its failure began, and the per-tick
-recorder the loop fills."""
+"""A trial's record (:class:`TrialRecord`): its label, when its failure began, the recorder."""
 
 from __future__ import annotations
 
