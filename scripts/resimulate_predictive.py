@@ -6,13 +6,18 @@ scenario, the targets and the sizes), and simulates every draw again, the same p
 and the same fruit seeds, in the scenario of ``--config`` instead of the plan's: for
 example ``configs/calibrated/base-sessions.toml``, the paper's design of several segments
 cut from each fruit. Only what ``--config`` changes of the plan's scenario and is not a
-calibrated parameter differs. Prints, per published statistic, the observed value, the
-predictive's median and 90 % interval, the draws at or past the observed count with their
-exact 95 % interval, and (``--json``) writes them.
+calibrated parameter differs. Without ``--config``, the draws are simulated again in the
+calibration's own scenario by this version of edgecut: the same trials, each statistic as
+this version defines it (for example the early-failure count, which now counts a failure
+from the entry that held the blade, :func:`edgecut.trial.failure_onset`). Prints, per
+published statistic, the observed value, the predictive's median and 90 % interval, the
+draws at or past the observed count with their exact 95 % interval, and (``--json``)
+writes them.
 
 Usage:
     python scripts/resimulate_predictive.py calibrations/sourced
         --config configs/calibrated/base-sessions.toml --out /tmp/sourced-k4 [--workers 2]
+    python scripts/resimulate_predictive.py calibrations/mechanisms-sessions --out /tmp/recount
 """
 
 from __future__ import annotations
@@ -38,7 +43,12 @@ def main(argv: list[str] | None = None) -> None:
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("calibration", type=Path, help="A finished calibration folder.")
-    ap.add_argument("--config", type=Path, required=True, help="The scenario to simulate in.")
+    ap.add_argument(
+        "--config",
+        type=Path,
+        default=None,
+        help="The scenario to simulate in (default: the calibration's own, by this version).",
+    )
     ap.add_argument("--out", type=Path, required=True, help="Folder for the simulations.")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--draws", type=int, default=None, help="Only the first N draws.")
@@ -54,12 +64,15 @@ def main(argv: list[str] | None = None) -> None:
         raise SystemExit(f"{args.calibration}/predictive holds no draw; finish the calibration")
     priors = Priors.model_validate(plan["priors"])
     targets = targets_from_dict(plan["targets"])
-    base = load_scenario(args.config)
-    if base.to_dict() == scenario_from_dict(plan["scenario"]).to_dict():
+    own = scenario_from_dict(plan["scenario"])
+    base = own if args.config is None else load_scenario(args.config)
+    if args.config is not None and base.to_dict() == own.to_dict():
         raise InvalidValueError(
             f"--config {str(args.config)!r} is the calibration's own scenario; expected "
-            "another design to simulate the draws in"
+            "another design to simulate the draws in, or no --config to simulate them again "
+            "in their own"
         )
+    config = "the calibration's own scenario" if args.config is None else str(args.config)
     stages = targets.stages()
     splits = int(plan["settings"].get("splits", 1))
     jobs: list[tuple[Path, SimulationTask, dict[str, Any]]] = []
@@ -68,10 +81,10 @@ def main(argv: list[str] | None = None) -> None:
         model, u = meta["model"], np.asarray(meta["u"], dtype=np.float64)
         sc = priors.scenario(base, model, priors.values(model, u))
         task = SimulationTask(sc.to_dict(), stages, plan["sizes"], int(meta["seed"]), splits)
-        jobs.append((args.out / path.name, task, {**meta, "config": str(args.config)}))
+        jobs.append((args.out / path.name, task, {**meta, "config": config}))
     args.out.mkdir(parents=True, exist_ok=True)
     runs = Runner(args.workers, None, progress=True).run(jobs, "predictive")
-    table: dict[str, Any] = {"calibration": str(args.calibration), "config": str(args.config)}
+    table: dict[str, Any] = {"calibration": str(args.calibration), "config": config}
     observed = targets.observed()
     for name, obs in observed.items():
         vals = predictive_values(runs, name, targets)

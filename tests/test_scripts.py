@@ -246,6 +246,15 @@ def test_the_resimulate_script_runs_a_predictive_in_fruit_sessions(
     assert table["closed_loop.success"]["tail"]["draws"] == 2
     for path in sorted((tmp_path / "k4").glob("p*.json")):  # the draws cut 4 to a fruit
         assert json.loads(path.read_text())["meta"]["config"] == sessions
+    # Without --config: the draws again in their own scenario, the same statistics.
+    run_script(
+        "resimulate_predictive.py", str(quick_calibration), "--out", str(tmp_path / "again"),
+        "--draws", "1", "--workers", "1", capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    again = json.loads((tmp_path / "again/p000.json").read_text())
+    stored = json.loads((quick_calibration / "predictive/p000.json").read_text())
+    assert again["result"]["statistics"] == stored["result"]["statistics"]
+    assert again["result"]["outcomes"] == stored["result"]["outcomes"]
     own = str(ROOT / "configs/calibrated/base.toml")
     with pytest.raises(Exception, match="the calibration's own scenario"):
         run_script(
