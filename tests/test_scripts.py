@@ -261,3 +261,40 @@ def test_the_resimulate_script_runs_a_predictive_in_fruit_sessions(
             "resimulate_predictive.py", str(quick_calibration), "--config", own,
             "--out", str(tmp_path / "same"), capsys=capsys, monkeypatch=monkeypatch,
         )  # fmt: skip
+
+
+def test_the_ship_script_labels_a_calibrations_worlds_and_keeps_their_physics(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from edgecut.calibrate.ensemble import load_worlds
+    from edgecut.config import load_scenario
+
+    cal = ROOT / "calibrations/paper-all-sessions"
+    config, folder = tmp_path / "shipped.toml", tmp_path / "shipped"
+    run_script(
+        "ship_world.py", str(cal), "--name", "shipped", "--label", "A labelled world.",
+        "--config", str(config), "--ensemble", str(folder),
+        capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+
+    def physics(path: Path) -> dict[str, object]:
+        data = load_scenario(path).to_dict()
+        return {k: v for k, v in data.items() if k not in ("name", "description")}
+
+    assert physics(config) == physics(cal / "representative.toml")
+    assert load_scenario(config).name == "shipped"
+    header = config.read_text().splitlines()
+    assert header[0] == "# A labelled world."
+    assert any(line.startswith("# Conditioned on: targets 'paper-all'") for line in header)
+    worlds = load_worlds([folder])  # checked, and no two of one name
+    originals = sorted((cal / "ensemble").glob("world-*.toml"))
+    assert [w.name for w in worlds] == [f"world-{k:02d}" for k in range(1, len(originals) + 1)]
+    for world, original in zip(worlds, originals, strict=True):
+        assert physics(world.path) == physics(original)
+        assert world.scenario.name.startswith("shipped-posterior-")
+    with pytest.raises(Exception, match="expected a finished calibration folder"):
+        run_script(
+            "ship_world.py", str(tmp_path), "--name", "x", "--label", "y",
+            "--config", str(tmp_path / "x.toml"), "--ensemble", str(tmp_path / "x"),
+            capsys=capsys, monkeypatch=monkeypatch,
+        )  # fmt: skip
