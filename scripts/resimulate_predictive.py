@@ -1,18 +1,19 @@
 """A calibration's posterior predictive simulated again in another protocol design.
 
 Reads a calibration folder's stored predictive draws (``predictive/pNNN.json``: each draw's
-model, unit-cube point and seed) and its plan (``calibration.json``: the priors, the
-scenario, the targets and the sizes), and simulates every draw again, the same parameters
-and the same fruit seeds, in the scenario of ``--config`` instead of the plan's: for
-example ``configs/calibrated/base-sessions.toml``, the paper's design of several segments
-cut from each fruit. Only what ``--config`` changes of the plan's scenario and is not a
-calibrated parameter differs. Without ``--config``, the draws are simulated again in the
-calibration's own scenario by this version of edgecut: the same trials, each statistic as
-this version defines it (for example the early-failure count, which now counts a failure
-from the entry that held the blade, :func:`edgecut.trial.failure_onset`). Prints, per
-published statistic, the observed value, the predictive's median and 90 % interval, the
-draws at or past the observed count with their exact 95 % interval, and (``--json``)
-writes them.
+model, unit-cube point and seed; ``--files`` names others, such as wave 1's design over the
+prior, ``sims/*/w1-*.json``, the prior's predictive before any conditioning) and its plan
+(``calibration.json``: the priors, the scenario, the targets and the sizes), and simulates
+every draw again, the same parameters and the same fruit seeds, in the scenario of
+``--config`` instead of the plan's: for example ``configs/calibrated/base-sessions.toml``,
+the paper's design of several segments cut from each fruit. Only what ``--config`` changes
+of the plan's scenario and is not a calibrated parameter differs. Without ``--config``, the
+draws are simulated again in the calibration's own scenario by this version of edgecut:
+the same trials, each statistic as this version defines it (for example the early-failure
+count, which now counts a failure from the entry that held the blade,
+:func:`edgecut.trial.failure_onset`). Prints, per published statistic, the observed value,
+the predictive's median and 90 % interval, the draws at or past the observed count with
+their exact 95 % interval, and (``--json``) writes them.
 
 Usage:
     python scripts/resimulate_predictive.py calibrations/sourced
@@ -52,6 +53,12 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--out", type=Path, required=True, help="Folder for the simulations.")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--draws", type=int, default=None, help="Only the first N draws.")
+    ap.add_argument(
+        "--files",
+        default="predictive/p*.json",
+        help="The stored simulations to run again, a pattern inside the calibration folder "
+        "(default: the predictive; 'sims/*/w1-*.json': wave 1, the prior's design).",
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -59,9 +66,11 @@ def main(argv: list[str] | None = None) -> None:
     if not plan_path.is_file():
         raise SystemExit(f"{args.calibration}: no calibration.json; expected a calibration folder")
     plan = json.loads(plan_path.read_text())
-    draws = sorted((args.calibration / "predictive").glob("p*.json"))[: args.draws]
+    draws = sorted(args.calibration.glob(args.files))[: args.draws]
     if not draws:
-        raise SystemExit(f"{args.calibration}/predictive holds no draw; finish the calibration")
+        raise SystemExit(
+            f"{args.calibration}: no file matches {args.files!r}; finish the calibration"
+        )
     priors = Priors.model_validate(plan["priors"])
     targets = targets_from_dict(plan["targets"])
     own = scenario_from_dict(plan["scenario"])
@@ -81,7 +90,8 @@ def main(argv: list[str] | None = None) -> None:
         model, u = meta["model"], np.asarray(meta["u"], dtype=np.float64)
         sc = priors.scenario(base, model, priors.values(model, u))
         task = SimulationTask(sc.to_dict(), stages, plan["sizes"], int(meta["seed"]), splits)
-        jobs.append((args.out / path.name, task, {**meta, "config": config}))
+        name = path.name if args.files == "predictive/p*.json" else f"{meta['model']}-{path.name}"
+        jobs.append((args.out / name, task, {**meta, "config": config}))
     args.out.mkdir(parents=True, exist_ok=True)
     runs = Runner(args.workers, None, progress=True).run(jobs, "predictive")
     table: dict[str, Any] = {"calibration": str(args.calibration), "config": config}

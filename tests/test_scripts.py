@@ -251,6 +251,15 @@ def test_the_resimulate_script_runs_a_predictive_in_fruit_sessions(
         "resimulate_predictive.py", str(quick_calibration), "--out", str(tmp_path / "again"),
         "--draws", "1", "--workers", "1", capsys=capsys, monkeypatch=monkeypatch,
     )  # fmt: skip
+    run_script(
+        "resimulate_predictive.py", str(quick_calibration), "--out", str(tmp_path / "again"),
+        "--files", "sims/*/w1-0000.json", "--draws", "1", "--workers", "1",
+        capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    (prior,) = sorted((tmp_path / "again").glob("*-w1-0000.json"))
+    first = sorted(quick_calibration.glob("sims/*/w1-0000.json"))[0]
+    stored_prior = json.loads(first.read_text())["result"]["statistics"]
+    assert json.loads(prior.read_text())["result"]["statistics"] == stored_prior
     again = json.loads((tmp_path / "again/p000.json").read_text())
     stored = json.loads((quick_calibration / "predictive/p000.json").read_text())
     assert again["result"]["statistics"] == stored["result"]["statistics"]
