@@ -344,12 +344,6 @@ CASES = [
         "--segments-per-fruit must be in 1..12",
     ),
     case(
-        "collect-segments-per-fruit-with-robot",
-        "collect --segments-per-fruit 2 --robot {tmp}/r.toml --out {tmp}/s",
-        "--segments-per-fruit 2 runs in the simulator only",
-        _robot(),
-    ),
-    case(
         "collect-config-segments-per-fruit-too-many",
         "collect --config {tmp}/k.toml --out {tmp}/s",
         "{tmp}/k.toml",
@@ -610,7 +604,7 @@ CASES = [
     case(
         "reproduce-segments-per-fruit-with-dmp",
         "reproduce --quick --segments-per-fruit 2 --dmp {dmp} --out {tmp}/out",
-        "--segments-per-fruit 2 runs in the simulator only",
+        "--dmp is for --robot",
     ),
     case("reproduce-workers-zero", "reproduce --workers 0", "--workers", usage=True),
     case(

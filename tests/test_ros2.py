@@ -452,6 +452,29 @@ def test_a_trial_over_zenoh_is_the_in_process_trial(served, nominal) -> None:  #
     assert rec.config_hash == expected.config_hash
 
 
+def test_a_fruit_sessions_segment_over_zenoh_is_the_in_process_segment(served, nominal) -> None:  # type: ignore[no-untyped-def]
+    from edgecut.realarm.trials import session_seeds
+    from edgecut.trial import run_trial
+
+    path, _ = served
+    _, dmp, env = nominal
+    seeds, segments = session_seeds(11, 2, 2)
+    expected = run_trial(env, dmp, None, seed=seeds[1], segment=segments[1])
+    fresh = run_trial(env, dmp, None, seed=seeds[1])  # the same seed, a fresh fruit
+    robot = _robot(path, nominal)
+    try:
+        rec = run_robot_trial(robot, dmp, None, seed=seeds[1], segment=segments[1])
+    finally:
+        robot.close()
+    assert (rec.fruit_seed, rec.segment_index) == segments[1]
+    assert (rec.outcome, rec.outcome_time) == (expected.outcome, expected.outcome_time)
+    assert rec.n_ticks == expected.n_ticks
+    np.testing.assert_allclose(rec.q, expected.q, atol=1e-9)
+    assert rec.truth["medium"].tolist() == expected.truth["medium"].tolist()
+    n = min(fresh.n_ticks, rec.n_ticks)  # serve-sim cut that segment, not a fresh fruit
+    assert not np.allclose(rec.truth["edge"][:n], fresh.truth["edge"][:n], atol=1e-9)
+
+
 def test_edgecut_run_robot_in_another_process_prints_the_in_process_outcome(
     served, nominal
 ) -> None:  # type: ignore[no-untyped-def]
@@ -467,6 +490,27 @@ def test_edgecut_run_robot_in_another_process_prints_the_in_process_outcome(
     assert out.stdout.strip() == (
         f"seed 5: {expected.outcome} at {expected.outcome_time:.2f} s: {expected.reason}"
     )
+
+
+def test_edgecut_collect_robot_cuts_a_fruit_session_and_says_what_to_place(
+    served, nominal, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    from edgecut.store import TrialStore
+
+    path, _ = served
+    store = tmp_path / "store"
+    out = subprocess.run(
+        [*EDGECUT, "collect", "--robot", str(path), "--trials", "1", "--segments-per-fruit",
+         "2", "--out", str(store)],
+        capture_output=True, text=True, timeout=600,
+    )  # fmt: skip
+    assert out.returncode == 0, out.stderr
+    lines = out.stdout.splitlines()
+    assert "fruit 0: place a new fruit for its segment 1 of 2" in lines
+    assert "fruit 0: turn it to its next segment, 2 of 2" in lines
+    recs = [TrialStore(store, mode="r").read(i) for i in range(2)]
+    assert [(r.fruit_index, r.segment_index) for r in recs] == [(0, 0), (0, 1)]
+    assert recs[0].fruit_seed == recs[1].fruit_seed
 
 
 def _faulty(served, nominal, faults: list[str], **file_changes: object):  # type: ignore[no-untyped-def]

@@ -13,7 +13,7 @@ import typer
 from edgecut._cli import arm
 from edgecut._cli import view as live
 from edgecut._cli.commands import check_controller, check_reproduce, report_inputs, scheduler_client
-from edgecut._cli.errors import CliError, about, on_interrupt, resumable
+from edgecut._cli.errors import about, on_interrupt, resumable
 from edgecut._cli.options import (
     CONFIG,
     CONTROLLER_NAMES,
@@ -75,11 +75,6 @@ def reproduce_command(
     live.check(view, view_to, robot)
     scenario = with_segments(config_scenario(config, seed), segments)
     if robot is not None or dmp is not None:
-        if scenario.fruit.segments_per_fruit != 1:
-            raise CliError(
-                f"--segments-per-fruit {scenario.fruit.segments_per_fruit} runs in the "
-                "simulator only; --robot and --dmp take one fruit per trial"
-            )
         return arm.reproduce(robot, scenario, out, quick, resume, dmp)
     if scheduler is None:  # the workers import while this process does
         start_local_workers(workers)

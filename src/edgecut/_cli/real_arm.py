@@ -61,6 +61,30 @@ def terminal_label() -> Callable[[TrialRecord], str] | None:
     return ask
 
 
+def terminal_place(sim: bool) -> Callable[[int, int, int], None]:
+    """Tell the person at the arm to place a new fruit or turn to the next segment.
+
+    At a terminal of a real arm (not serve-sim, ``sim``), it waits for Enter before the
+    trial runs; otherwise it prints the line and goes on.
+    """
+    import sys
+
+    wait = sys.stdin.isatty() and not sim
+
+    def place(fruit: int, segment: int, per_fruit: int) -> None:
+        what = (
+            f"fruit {fruit}: place a new fruit for its segment 1 of {per_fruit}"
+            if segment == 0
+            else f"fruit {fruit}: turn it to its next segment, {segment + 1} of {per_fruit}"
+        )
+        if wait:
+            typer.prompt(f"{what}; Enter when ready", default="", show_default=False)
+        else:
+            typer.echo(what)
+
+    return place
+
+
 def run_command(
     robot_path: Path,
     scenario: Any,
@@ -90,9 +114,11 @@ def collect_command(
     """The body of ``edgecut collect --robot FILE``."""
     robot = open_robot_file(robot_path, spec.scenario, dmp_given=dmp_given)
     try:
+        place = terminal_place(robot.has_ground_truth)
         return collect_on_robot(
-            robot, spec, n, out, resume=resume, label=terminal_label(), echo=typer.echo
-        )
+            robot, spec, n, out, resume=resume, label=terminal_label(), place=place,
+            echo=typer.echo,
+        )  # fmt: skip
     finally:
         robot.close()
 
@@ -127,5 +153,6 @@ def reproduce_command(
     with about(robot_path, "--robot"):
         reproduce_on_robot(
             file, scenario, out, sizes=QUICK_SIZES if quick else PAPER_SIZES, resume=resume,
-            dmp=dmp_dict, label=terminal_label(), echo=typer.echo,
+            dmp=dmp_dict, label=terminal_label(), place=terminal_place(bool(file.topics.sim)),
+            echo=typer.echo,
         )  # fmt: skip

@@ -112,11 +112,6 @@ def collect_command(
     """
     from edgecut._cli.commands import run_collect
 
-    if segments is not None and robot is not None and segments != 1:
-        raise CliError(
-            f"--segments-per-fruit {segments} runs in the simulator only; a real arm "
-            "(--robot) takes one fruit per trial"
-        )
     # N fruits of K segments (the flag's, else the scenario's): N K trials.
     n *= with_segments(config_scenario(config, seed), segments).fruit.segments_per_fruit
     check_collect_store(out, n, resume)

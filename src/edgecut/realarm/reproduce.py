@@ -19,10 +19,13 @@ from typing import TYPE_CHECKING, Any
 from edgecut.exceptions import EdgecutError
 from edgecut.realarm.trials import (
     Label,
+    Place,
     arm_store,
     collect_on_robot,
     controller_arm,
     open_robot,
+    session_of,
+    session_seeds,
     stored_trials,
 )
 from edgecut.ros2.file import RobotFile
@@ -70,6 +73,7 @@ def reproduce_on_robot(
     resume: bool = False,
     dmp: dict[str, Any] | None = None,
     label: Label | None = None,
+    place: Place | None = None,
     echo: Callable[[str], None] = lambda _line: None,
 ) -> ArmReproduceResult:
     """The protocol's stages that need an arm, on the arm of ``robot``.
@@ -92,6 +96,11 @@ def reproduce_on_robot(
         dmp: The nominal DMP, ``CartesianDMP.to_dict()``; ``None`` for the scenario's.
         label: Asked for each trial a real arm ends ``unknown`` (see
             :func:`~edgecut.realarm.trials.run_robot_trial`).
+        place: With the scenario's ``[fruit] segments_per_fruit`` K > 1 (every stage then
+            cuts its trials as K segments of each fruit in turn, as the simulator's
+            ``reproduce`` does, its counts unchanged): called before each trial, the person
+            placing a new fruit or turning the fruit to its next segment
+            (:data:`~edgecut.realarm.trials.Place`).
         echo: Called with one line per trial run, Table I (Markdown) and the summary.
 
     Raises:
@@ -121,7 +130,7 @@ def reproduce_on_robot(
         arm = open_robot(robot, spec.scenario, dmp_given=given)
         try:
             recs = collect_on_robot(
-                arm, spec, n, store / stage, resume=resume, label=label, echo=echo
+                arm, spec, n, store / stage, resume=resume, label=label, place=place, echo=echo
             )
         finally:
             arm.close()
@@ -144,7 +153,7 @@ def reproduce_on_robot(
     try:
         runs = closed_loop_on_robot(
             arm, scenario, base.dmp_dict, res.model.to_dict(), names, sizes.closed_loop, store,
-            label=label, echo=echo,
+            label=label, place=place, echo=echo,
         )  # fmt: skip
     finally:
         arm.close()
@@ -164,18 +173,23 @@ def closed_loop_on_robot(
     store_root: Path,
     *,
     label: Label | None = None,
+    place: Place | None = None,
     echo: Callable[[str], None] = lambda _line: None,
 ) -> dict[str, list[TrialRecord]]:
     """Each controller of ``names`` on the same ``n`` fruits (Table II's rows), on the arm.
 
     The paper's controller is stored in ``store_root/closed_loop``, any other in
     ``store_root/improved`` (as ``edgecut reproduce`` stores them); a trial already there is
-    read, not run again (resume). ``echo`` is called with one line per trial run.
+    read, not run again (resume). ``echo`` is called with one line per trial run. With the
+    scenario's ``[fruit] segments_per_fruit`` K > 1 each controller's trials are K segments
+    of each fruit in turn, ``place`` called before each, and a controller that remembers
+    the fruit (``memory``, ``roboninja``) carries what one segment showed to the next
+    (:func:`~edgecut.realarm.trials.stored_trials`).
 
     Returns:
         Each controller's records, in fruit order.
     """
-    from edgecut.campaign import TrialSpec, trial_seed
+    from edgecut.campaign import TrialSpec
     from edgecut.control import controller_spec, make_controller, scenario_radial
     from edgecut.dmp import CartesianDMP
     from edgecut.protocol import stage_seed
@@ -196,9 +210,11 @@ def closed_loop_on_robot(
         spec = TrialSpec(scenario, dmp_dict, None, mode=cspec.mode, seed=seed, controller_name=name)
         stage = "closed_loop" if name == "paper" else "improved"
         store = arm_store(robot, store_root / stage, scenario.config_hash(), spec.description())
+        per_fruit = int(scenario.fruit.segments_per_fruit)
+        seeds, segments = session_seeds(seed, per_fruit, n)
         runs[name] = stored_trials(
-            robot, dmp, ctl, store, [trial_seed(seed, i) for i in range(n)], name, echo,
-            mode=cspec.mode, controller_name=name, label=label,
+            robot, dmp, ctl, store, seeds, name, echo, mode=cspec.mode, controller_name=name,
+            label=label, **session_of(per_fruit, segments, place),
         )  # fmt: skip
     return runs
 

@@ -17,8 +17,9 @@ the dry run, with no fruit and no outcome but ``unknown``).
 * ``wall`` time: the simulator steps on the wall clock toward the last target received
   and stamps its states with the wall clock, like a real arm.
 
-``<sim>/request`` / ``<sim>/reply`` carry ``reset`` (with the trial seed and the trial's
-faults), ``finish`` (with the goal pose: the outcome) and ``abort``. Faults
+``<sim>/request`` / ``<sim>/reply`` carry ``reset`` (with the trial seed, the trial's
+faults and, in a fruit session, its ``segment``: ``[fruit_seed, k]``, segment ``k`` of that
+fruit), ``finish`` (with the goal pose: the outcome) and ``abort``. Faults
 (:mod:`edgecut.realarm.faults`) are injected into the joint states for the fault tests and
 for trying the safety rules (docs/real-arm.md).
 
@@ -192,10 +193,12 @@ class SimServer:
             seed = req.get("seed")
             try:
                 extra = [parse_fault(str(f)) for f in req.get("faults", [])]
+                segment = _segment(req.get("segment"), self.env)
             except InvalidValueError as exc:
                 self.log(f"refused a reset: {exc}")
                 return
-            state = self.env.reset(seed=seed)
+            session = {} if segment is None else {"segment": segment}
+            state = self.env.reset(seed=seed, **session)
             self.faults = FaultPlan(self.base_faults + extra)
             self.commands.append(0)
             self.tick, self.active, self.target = 0, True, np.array(state.q)
@@ -269,6 +272,28 @@ class SimServer:
             self.pub_state.put(p)
         if self.stepped:
             self.pub_clock.put(encode_clock(stamp))
+
+
+def _segment(value: Any, env: Any) -> tuple[int, int] | None:
+    """A reset's ``segment`` (``[fruit_seed, k]``) checked, or ``None``.
+
+    ``None`` too for an arm in the air: it has no fruit to cut a segment of, and the dry
+    run of a fruit session ignores it.
+    """
+    if value is None:
+        return None
+    ok = (
+        isinstance(value, list)
+        and len(value) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in value)
+    )
+    if not ok:
+        raise InvalidValueError(
+            f"segment must be [fruit_seed, segment index], two non-negative ints; got {value!r}"
+        )
+    from edgecut.sim import AirArm
+
+    return None if isinstance(env, AirArm) else (int(value[0]), int(value[1]))
 
 
 def _outcome(outcome: Any) -> dict[str, Any]:

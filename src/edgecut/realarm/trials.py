@@ -38,11 +38,14 @@ from edgecut.trial import Correction, MotionPrimitive, TrialRecord, label_of, ru
 __all__ = [
     "OUTCOMES",
     "Label",
+    "Place",
     "arm_store",
     "collect_on_robot",
     "controller_arm",
     "open_robot",
     "run_robot_trial",
+    "session_of",
+    "session_seeds",
     "stored_trials",
     "trial_line",
 ]
@@ -52,6 +55,11 @@ OUTCOMES = ("success", "stuck_in_peel", "segment_torn", "aborted", UNKNOWN_OUTCO
 
 Label = Callable[[TrialRecord], str]
 """Asked for the outcome of a trial without ground truth: returns one of :data:`OUTCOMES`."""
+
+Place = Callable[[int, int, int], None]
+"""Called before a fruit session's trial runs on the arm, with ``(fruit, segment, K)``: the
+person places a new fruit (``segment == 0``) or turns the fruit to its next segment, and
+says so (:func:`edgecut._cli.real_arm` asks at a terminal)."""
 
 
 def open_robot(robot: RobotFile, scenario: Any = None, *, dmp_given: bool = True) -> Ros2Robot:
@@ -165,17 +173,22 @@ def collect_on_robot(
     *,
     resume: bool = False,
     label: Label | None = None,
+    place: Place | None = None,
     echo: Callable[[str], None] = lambda _line: None,
 ) -> list[TrialRecord]:
     """Open-loop trials of ``spec`` on the arm, each stored as soon as it ends.
 
     Args:
         robot: The arm (:func:`open_robot`).
-        spec: The campaign (a :class:`~edgecut.campaign.TrialSpec`): its DMP, mode and seed.
-        n: The number of trials; trial ``i`` has seed ``trial_seed(spec.campaign_seed, i)``.
+        spec: The campaign (a :class:`~edgecut.campaign.TrialSpec`): its DMP, mode and seed,
+            and its scenario's ``[fruit] segments_per_fruit`` K: with K > 1 a fruit session,
+            trial ``i`` segment ``i % K`` of fruit ``i // K`` (:func:`session_seeds`).
+        n: The number of trials; trial ``i`` has seed ``trial_seed(spec.campaign_seed, i)``
+            (in a fruit session, :func:`session_seeds`'s).
         store_path: The trial store (created if missing).
         resume: Read the trials the store already holds instead of refusing it.
         label: See :func:`run_robot_trial`.
+        place: In a fruit session, called before each trial (:data:`Place`).
         echo: Called with :func:`trial_line` of each trial run.
 
     Returns:
@@ -184,7 +197,6 @@ def collect_on_robot(
     Raises:
         TrialExistsError: If the store holds trials of this campaign and not ``resume``.
     """
-    from edgecut.campaign import trial_seed
     from edgecut.dmp import CartesianDMP
     from edgecut.store import TrialExistsError
 
@@ -197,11 +209,35 @@ def collect_on_robot(
             "pass resume=True to run only the missing ones, or use a new store"
         )
     dmp = CartesianDMP.from_dict(spec.dmp_dict)
-    seeds = [trial_seed(spec.campaign_seed, i) for i in range(n)]
+    per_fruit = int(spec.scenario.fruit.segments_per_fruit)
+    seeds, segments = session_seeds(spec.campaign_seed, per_fruit, n)
     return stored_trials(
         robot, dmp, None, store, seeds, "trial", echo, mode=spec.mode, settle=spec.settle,
-        label=label,
+        label=label, **session_of(per_fruit, segments, place),
     )  # fmt: skip
+
+
+def session_seeds(
+    campaign_seed: int, per_fruit: int, n: int
+) -> tuple[list[int], list[tuple[int, int] | None]]:
+    """Trial ``i``'s seed and, in a fruit session, ``(fruit_seed, segment)``, for ``i < n``.
+
+    As the simulator's campaigns (:func:`edgecut.seeding.trial_session`): with K =
+    ``per_fruit`` > 1 trial ``i`` is segment ``i % K`` of fruit ``i // K``.
+    """
+    from edgecut.seeding import trial_session
+
+    pairs = [trial_session(campaign_seed, per_fruit, i) for i in range(n)]
+    return [p[0] for p in pairs], [p[1] for p in pairs]
+
+
+def session_of(
+    per_fruit: int, segments: list[tuple[int, int] | None], place: Place | None
+) -> dict[str, Any]:
+    """:func:`stored_trials`' session keywords: none for one fruit a trial."""
+    if per_fruit == 1:
+        return {}
+    return {"per_fruit": per_fruit, "segments": segments, "place": place}
 
 
 def stored_trials(
@@ -212,22 +248,77 @@ def stored_trials(
     seeds: list[int],
     what: str,
     echo: Callable[[str], None],
+    *,
+    per_fruit: int = 1,
+    segments: list[tuple[int, int] | None] | None = None,
+    place: Place | None = None,
     **kwargs: Any,
 ) -> list[TrialRecord]:
     """Trial ``i`` of ``seeds`` on the arm for each index the store lacks, stored as it ends.
 
     The trials the store holds are read back, not run again (a resumed campaign); each new
     one is written before the next starts and echoed as ``"<what> <i>: <outcome line>"``.
-    ``kwargs`` go to :func:`run_robot_trial` (``mode``, ``settle``, ``label``, ...).
+
+    In a fruit session (``per_fruit`` K > 1 and ``segments``, :func:`session_seeds`: K
+    segments of each fruit in turn) each trial is its fruit's segment, recorded as such
+    (``fruit_index``, ``segment_index``, ``fruit_seed``), and ``place`` is called before it
+    runs. A
+    controller that remembers the fruit (:class:`~edgecut.trial.Remembering`) starts each
+    fruit from an empty memory, each later segment from the memory the one before left
+    (its stored record's ``memory``, so a resumed session goes on mid-fruit), and is told
+    each outcome after its trial: the one the person reported on a real arm
+    (:func:`run_robot_trial`'s ``label``), never a guess. ``kwargs`` go to
+    :func:`run_robot_trial` (``mode``, ``settle``, ``label``, ...).
+
+    Raises:
+        InvalidValueError: ``segments`` not one per seed, or given without K > 1, or a
+            segment after the first whose stored predecessor has no memory for a
+            remembering controller.
     """
+    from edgecut.trial import as_remembering
+
+    if (segments is not None) != (per_fruit > 1) or (
+        segments is not None and len(segments) != len(seeds)
+    ):
+        raise InvalidValueError(
+            f"segments: expected one per seed ({len(seeds)}) with per_fruit > 1, and none "
+            f"with per_fruit 1; got {'none' if segments is None else len(segments)} with "
+            f"per_fruit {per_fruit}"
+        )
+    remembering = as_remembering(controller) if per_fruit > 1 else None
     done = set(store.indices())
-    records = []
+    records: list[TrialRecord] = []
     for i, seed in enumerate(seeds):
         if i in done:
             records.append(store.read(i))
             continue
-        rec = run_robot_trial(robot, dmp, controller, seed=seed, **kwargs)
+        segment = None if segments is None else segments[i]
+        session: dict[str, Any] = {} if segment is None else {"segment": segment}
+        if segment is not None:
+            if place is not None:
+                place(i // per_fruit, segment[1], per_fruit)
+            if remembering is not None:
+                _recall(remembering, segment[1], records[-1] if records else None, i)
+        rec = run_robot_trial(robot, dmp, controller, seed=seed, **session, **kwargs)
+        if segment is not None:
+            rec.fruit_index = i // per_fruit
+        if remembering is not None:
+            remembering.end_segment(rec.outcome)
+            rec.memory = remembering.memory_state()
         store.write(i, rec)
         echo(f"{what} {i}: {trial_line(rec)}")
         records.append(rec)
     return records
+
+
+def _recall(remembering: Any, k: int, before: TrialRecord | None, i: int) -> None:
+    """The memory trial ``i`` (segment ``k`` of its fruit) starts from."""
+    if k == 0:
+        remembering.begin_fruit()
+        return
+    if before is None or before.memory is None:
+        raise InvalidValueError(
+            f"trial {i} is segment {k} of its fruit: it needs the memory trial {i - 1} left, "
+            "and the store has none; run the fruit's segments from its first"
+        )
+    remembering.load_memory(dict(before.memory))

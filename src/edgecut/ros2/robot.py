@@ -134,8 +134,14 @@ class Ros2Robot:
         self._clock_now = -math.inf
 
     # ------------------------------------------------------------------ Robot protocol
-    def reset(self, *, seed: int | None = None) -> RobotState:
+    def reset(
+        self, *, seed: int | None = None, segment: tuple[int, int] | None = None
+    ) -> RobotState:
         """Start a trial at the arm's current pose (serve-sim: the trial of ``seed``).
+
+        ``segment``: ``(fruit_seed, k)`` in a fruit session, segment ``k`` of the fruit of
+        ``fruit_seed``: serve-sim cuts that segment of that fruit (the simulator's
+        ``reset(seed=..., segment=...)``); a real arm's person has placed it.
 
         Raises:
             RobotUnreachable: If no controller subscribes to the command topic, serve-sim
@@ -152,7 +158,10 @@ class Ros2Robot:
                 self._request_pub, "serve-sim request", f"{self.file.topics.sim}/request"
             )
             faults = list(self.sim_faults)
-            self._request("reset", seed=None if seed is None else int(seed), faults=faults)
+            session = {} if segment is None else {"segment": [int(segment[0]), int(segment[1])]}
+            self._request(
+                "reset", seed=None if seed is None else int(seed), faults=faults, **session
+            )
         deadline = time.monotonic() + CONNECT_TIMEOUT
         tick = self._collect(deadline, first=True)
         if tick.fresh is None:
