@@ -307,3 +307,35 @@ def test_the_ship_script_labels_a_calibrations_worlds_and_keeps_their_physics(
             "--config", str(tmp_path / "x.toml"), "--ensemble", str(tmp_path / "x"),
             capsys=capsys, monkeypatch=monkeypatch,
         )  # fmt: skip
+
+
+def test_the_nearest_draws_script_ranks_a_calibrations_draws(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    cal = ROOT / "calibrations/paper-all-sessions"
+    text = run_script(
+        "nearest_draws.py", str(cal), "--top", "3", "--json", str(tmp_path / "n.json"),
+        capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    assert "CL.ok" in text and "CL.early" in text
+    rows = json.loads((tmp_path / "n.json").read_text())
+    assert len(rows) == 3
+    assert [r["all"] for r in rows] == sorted(r["all"] for r in rows)
+    for r in rows:
+        assert r["all"] == pytest.approx(r["fitted"] + r["held_out"])
+        assert 0.0 <= r["fitted_quantile"] <= 1.0
+    # A draw that is the paper itself on every count is at distance 0.
+    from nearest_draws import distances, noise_models
+
+    from edgecut.calibrate.targets import targets_from_dict
+
+    plan = json.loads((cal / "calibration.json").read_text())
+    summary = json.loads((cal / "summary.json").read_text())
+    targets = targets_from_dict(plan["targets"])
+    observed = targets.observed()
+    trials = {n: targets.trials(n) for n in ("closed_loop.early_peel_failures",)}
+    model = noise_models(summary)["foam"]
+    d = distances(dict(observed), model, observed, trials)
+    assert d["all"] == pytest.approx(0.0, abs=1e-12)
+    off = {**observed, "closed_loop.success": observed["closed_loop.success"] - 0.2}
+    assert distances(off, model, observed, trials)["fitted"] > 1.0
