@@ -606,6 +606,16 @@ CASES = [
         "reproduce --quick --segments-per-fruit 2 --dmp {dmp} --out {tmp}/out",
         "--dmp is for --robot",
     ),
+    case(
+        "run-new-fruit-without-session",
+        "run --new-fruit",
+        "--new-fruit is for --session STORE",
+    ),
+    case(
+        "run-session-with-render",
+        "run --session {tmp}/s --render {tmp}/t.gif",
+        "--render and --session",
+    ),
     case("reproduce-workers-zero", "reproduce --workers 0", "--workers", usage=True),
     case(
         "reproduce-out-read-only-folder",

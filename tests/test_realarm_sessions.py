@@ -19,7 +19,7 @@ from test_memory_campaign import K, Tally, session
 from edgecut.campaign import run_campaign
 from edgecut.dmp import CartesianDMP
 from edgecut.exceptions import InvalidValueError
-from edgecut.realarm.trials import session_of, session_seeds, stored_trials
+from edgecut.realarm.trials import next_segment, session_of, session_seeds, stored_trials
 from edgecut.sim import CuttingEnv
 from edgecut.store import TrialStore
 
@@ -82,3 +82,29 @@ def test_a_later_segment_without_a_stored_memory_and_a_bad_session_are_refused(
         stored_trials(*args, per_fruit=K, segments=segments, settle=spec.settle)
     with pytest.raises(InvalidValueError, match="with per_fruit 1"):
         stored_trials(*args, segments=segments[1:], settle=spec.settle)
+
+
+def test_a_session_run_one_segment_at_a_time_is_the_campaigns(tmp_path: Path) -> None:
+    spec = session()
+    env = CuttingEnv(spec.scenario)
+    dmp = CartesianDMP.from_dict(spec.dmp_dict)
+    ts = TrialStore(tmp_path / "one", config_hash=spec.scenario.config_hash(), campaign={})
+    kw = {"mode": spec.mode, "settle": spec.settle, "ik_iterations": spec.ik_iterations,
+          "posture_gain": spec.posture_gain, "controller_name": spec.controller_name}  # fmt: skip
+    # The person says: a new fruit, its next segments, a new fruit, its next segments.
+    says = [True, False, False, True, False, False]
+    one = [
+        next_segment(env, dmp, Tally(), ts, spec.campaign_seed, new_fruit=new, **kw) for new in says
+    ]
+    campaign = run_campaign(session(), 2 * K, store=tmp_path / "sim", progress=False)
+    for a, b in zip(one, campaign, strict=True):
+        _same(a, b)
+    assert [TrialStore(tmp_path / "one").read(i).memory for i in range(2 * K)] == [
+        json.loads(json.dumps(r.memory)) for r in one
+    ]
+    with pytest.raises(InvalidValueError, match=f"fruit 1 has {K} segments, all cut"):
+        next_segment(env, dmp, Tally(), ts, spec.campaign_seed, segments=K, **kw)
+    plain = TrialStore(tmp_path / "plain", config_hash=spec.scenario.config_hash(), campaign={})
+    plain.write(0, campaign[0].__class__(**{**campaign[0].__dict__, "fruit_index": None}))
+    with pytest.raises(InvalidValueError, match="is not a fruit session's segment"):
+        next_segment(env, dmp, Tally(), plain, spec.campaign_seed, **kw)

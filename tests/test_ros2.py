@@ -513,6 +513,33 @@ def test_edgecut_collect_robot_cuts_a_fruit_session_and_says_what_to_place(
     assert recs[0].fruit_seed == recs[1].fruit_seed
 
 
+def test_edgecut_run_robot_session_cuts_the_next_segment_the_person_names(
+    served, nominal, tmp_path: Path
+) -> None:  # type: ignore[no-untyped-def]
+    from edgecut.seeding import segment_seed, trial_seed
+    from edgecut.trial import run_trial
+
+    path, _ = served
+    _, dmp, env = nominal
+    session = str(tmp_path / "session")
+    lines = []
+    for extra in (["--new-fruit"], []):
+        out = subprocess.run(
+            [*EDGECUT, "run", "--robot", str(path), "--session", session, "--seed", "4", *extra],
+            capture_output=True, text=True, timeout=300,
+        )  # fmt: skip
+        assert out.returncode == 0, out.stderr
+        lines.append(out.stdout.strip())
+    fruit_seed = trial_seed(4, 0)
+    for k, line in enumerate(lines):
+        seed = segment_seed(fruit_seed, k)
+        expected = run_trial(env, dmp, None, seed=seed, segment=(fruit_seed, k))
+        assert line == (
+            f"fruit 0, segment {k + 1}: seed {seed}: {expected.outcome} at "
+            f"{expected.outcome_time:.2f} s: {expected.reason}"
+        )
+
+
 def _faulty(served, nominal, faults: list[str], **file_changes: object):  # type: ignore[no-untyped-def]
     path, _ = served
     robot = _robot(path, nominal, **file_changes)

@@ -18,6 +18,7 @@ import typer
 from edgecut._cli.errors import about
 from edgecut.realarm.trials import (
     OUTCOMES,
+    arm_store,
     collect_on_robot,
     controller_arm,
     open_robot,
@@ -28,7 +29,13 @@ from edgecut.ros2.robot import Ros2Robot
 from edgecut.ros2.types import UNKNOWN_OUTCOME
 from edgecut.trial import TrialRecord
 
-__all__ = ["collect_command", "open_robot_file", "reproduce_command", "run_command"]
+__all__ = [
+    "collect_command",
+    "open_robot_file",
+    "reproduce_command",
+    "run_command",
+    "session_command",
+]
 
 
 def open_robot_file(path: Path, scenario: Any = None, *, dmp_given: bool = True) -> Ros2Robot:
@@ -106,6 +113,54 @@ def run_command(
     finally:
         robot.close()
     typer.echo(trial_line(rec))
+
+
+def session_command(
+    robot_path: Path | None,
+    scenario: Any,
+    dmp: Any,
+    build: Any,
+    seed: int,
+    mode: str,
+    session: Path,
+    new_fruit: bool,
+    *,
+    controller_name: str,
+    dmp_given: bool = True,
+) -> TrialRecord:
+    """``edgecut run [--robot FILE] --session STORE [--new-fruit]``: one segment of a session.
+
+    On the arm of ``robot_path``, or in the simulator (``None``). See
+    :func:`~edgecut.realarm.trials.next_segment`.
+    """
+    from edgecut.realarm.trials import next_segment
+    from edgecut.store import TrialStore
+
+    campaign = {"session": True, "seed": int(seed), "controller": controller_name, "mode": mode}
+    if robot_path is not None:
+        robot: Any = open_robot_file(robot_path, scenario, dmp_given=dmp_given)
+        store = arm_store(robot, session, scenario.config_hash(), campaign)
+        label = terminal_label()
+    else:
+        from edgecut.sim import CuttingEnv
+
+        robot = CuttingEnv(scenario)
+        store = TrialStore(session, config_hash=scenario.config_hash(), campaign=campaign)
+        label = None
+    try:
+        ctl = build(controller_arm(robot) if robot_path is not None else None) if build else None
+        with about(session, "--session"):
+            rec = next_segment(
+                robot, dmp, ctl, store, seed, new_fruit=new_fruit,
+                segments=scenario.fruit.segments, mode=mode, label=label,
+                controller_name=controller_name,
+            )  # fmt: skip
+    finally:
+        if robot_path is not None:
+            robot.close()
+    assert rec.segment_index is not None
+    typer.echo(f"fruit {rec.fruit_index}, segment {rec.segment_index + 1}: {trial_line(rec)}")
+    return rec
 
 
 def collect_command(

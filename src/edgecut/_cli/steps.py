@@ -194,14 +194,33 @@ def run_command(
     robot: Path | None = arm.ROBOT,
     view: bool = live.VIEW,
     view_to: str | None = live.VIEW_TO,
+    session: Path | None = typer.Option(
+        None,
+        "--session",
+        help="A fruit session's trial store: the trial is the next segment of its last "
+        "fruit (--seed: the session's seed), stored there with a remembering controller's "
+        "memory.",
+    ),
+    new_fruit: bool = typer.Option(
+        False, "--new-fruit", help="With --session: the first segment of a new fruit."
+    ),
 ) -> None:
     """Run one trial, open loop or closed loop, and print its outcome.
 
+    With --session STORE the trial is one segment of a fruit session, the person at the arm
+    saying what it is: the next segment of the store's last fruit, or, with --new-fruit, a
+    new fruit's first.
+
     Example:
         edgecut run --seed 3 --classifier classifier.json --controller servo --render trial.gif
+        edgecut run --session fruits --new-fruit --classifier c.json --controller memory
     """
     inputs = {"--config": config, "--dmp": dmp, "--classifier": classifier}
     check_run(controller, classifier, mode, render, inputs)
+    if new_fruit and session is None:
+        raise CliError("--new-fruit is for --session STORE: it starts a new fruit there")
+    if session is not None and render is not None:
+        raise CliError("--render and --session: render a session's trial from its store")
     viewer = live.trial(view, view_to, robot)  # the view opens now: a bad target, no work
     from edgecut.control import controller_spec, make_controller, scenario_radial
     from edgecut.dmp import CartesianDMP
@@ -224,6 +243,15 @@ def run_command(
                 )  # fmt: skip
 
     nominal = CartesianDMP.from_dict(trial_spec(config, dmp, None).dmp_dict)
+    if session is not None:
+        from edgecut._cli.real_arm import session_command
+
+        name = cspec.name if build is not None else "open_loop"
+        session_command(
+            robot, scenario, nominal, build, seed, mode or cspec.mode, session, new_fruit,
+            controller_name=name, dmp_given=dmp is not None,
+        )  # fmt: skip
+        return
     if robot is not None:
         return arm.run(robot, scenario, nominal, build, seed, mode or cspec.mode, render, dmp)
     ctl = build() if build is not None else None

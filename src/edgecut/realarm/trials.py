@@ -42,6 +42,7 @@ __all__ = [
     "arm_store",
     "collect_on_robot",
     "controller_arm",
+    "next_segment",
     "open_robot",
     "run_robot_trial",
     "session_of",
@@ -229,6 +230,79 @@ def session_seeds(
 
     pairs = [trial_session(campaign_seed, per_fruit, i) for i in range(n)]
     return [p[0] for p in pairs], [p[1] for p in pairs]
+
+
+def next_segment(
+    robot: Any,
+    dmp: MotionPrimitive,
+    controller: Correction | None,
+    store: Any,
+    campaign_seed: int,
+    *,
+    new_fruit: bool = False,
+    segments: int = 12,
+    **kwargs: Any,
+) -> TrialRecord:
+    """One trial of a fruit session run one command at a time (``edgecut run --session``).
+
+    The person at the arm says what it is: the next segment of the fruit the store's last
+    trial cut, or (``new_fruit``, or an empty store) the first segment of a new one. Fruit
+    ``f`` (0 first) is drawn from ``trial_seed(campaign_seed, f)`` and its segment ``k``
+    from :func:`~edgecut.seeding.segment_seed`, as in the simulator's sessions, so on
+    serve-sim the trial is that segment of that fruit. A controller that remembers the
+    fruit starts a new fruit from an empty memory and a next segment from the memory the
+    store's last trial left, is told the outcome (the person's, on a real arm), and its
+    memory is stored with the trial.
+
+    Args:
+        robot: The arm (any ``Robot``: the simulator too).
+        dmp: The nominal DMP.
+        controller: The correction law, ``None`` for open loop.
+        store: The session's trial store; the trial is written as its next index.
+        campaign_seed: The session's seed.
+        new_fruit: Start a new fruit instead of the last one's next segment.
+        segments: The fruit's segments (``[fruit] segments``): no fruit has more.
+        **kwargs: Passed to :func:`run_robot_trial` (``mode``, ``label``, ...).
+
+    Raises:
+        InvalidValueError: A next segment past the fruit's last, or after a trial that is
+            not a fruit session's.
+    """
+    from edgecut.seeding import segment_seed, trial_seed
+    from edgecut.trial import as_remembering
+
+    done = sorted(store.indices())
+    last = store.read(done[-1]) if done else None
+    if last is not None and (last.fruit_index is None or last.segment_index is None):
+        raise InvalidValueError(
+            f"store {str(store.root)!r}: its trial {done[-1]} is not a fruit session's "
+            "segment; use a new store for the session"
+        )
+    if new_fruit or last is None:
+        assert last is None or last.fruit_index is not None
+        fruit, k = (0 if last is None else last.fruit_index + 1), 0
+    else:
+        assert last.fruit_index is not None and last.segment_index is not None
+        fruit, k = last.fruit_index, last.segment_index + 1
+        if k >= segments:
+            raise InvalidValueError(
+                f"fruit {fruit} has {segments} segments, all cut; say new fruit (--new-fruit)"
+            )
+    fruit_seed = trial_seed(campaign_seed, fruit)
+    remembering = as_remembering(controller) if controller is not None else None
+    index = done[-1] + 1 if done else 0
+    if remembering is not None:
+        _recall(remembering, k, last, index)
+    rec = run_robot_trial(
+        robot, dmp, controller, seed=segment_seed(fruit_seed, k), segment=(fruit_seed, k),
+        **kwargs,
+    )  # fmt: skip
+    rec.fruit_index = fruit
+    if remembering is not None:
+        remembering.end_segment(rec.outcome)
+        rec.memory = remembering.memory_state()
+    store.write(index, rec)
+    return rec
 
 
 def session_of(
