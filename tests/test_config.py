@@ -230,3 +230,32 @@ def test_the_control_table_does_not_change_the_trial_distributions_hash() -> Non
     other = scenario_from_dict(changed("control.controller", "paper-filtered"))
     assert other.config_hash() == Scenario.default().config_hash()
     assert other.to_dict()["control"] == {"controller": "paper-filtered"}
+
+
+def test_every_shipped_scenario_file_loads_and_the_paper_consistent_ones_say_what_they_are() -> (
+    None
+):
+    from edgecut.config import config_dir
+
+    root = config_dir()
+    scenarios = [
+        p
+        for p in sorted(root.rglob("*.toml"))
+        if p.relative_to(root).parts[0] not in ("priors", "targets", "robots")
+    ]
+    assert len(scenarios) >= 20
+    for path in scenarios:
+        load_scenario(path)  # raises, naming the file, if one does not
+    consistent = [
+        root / "paper-consistent.toml",
+        *sorted((root / "paper-consistent").glob("*.toml")),
+    ]
+    assert len(consistent) >= 9
+    names = set()
+    for path in consistent:
+        text = path.read_text(encoding="utf-8")
+        assert text.startswith("# The paper-consistent calibration's world")
+        assert "# Conditioned on: targets 'paper-all'" in text
+        assert "priors 'mechanisms'" in text
+        names.add(load_scenario(path).name)
+    assert len(names) == len(consistent)  # no two worlds of one name
