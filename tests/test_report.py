@@ -597,3 +597,32 @@ def _outcome_record(outcome: str) -> TrialRecord:
         snapshot_ticks=np.full(24, -1), snapshots=np.full((24, 7), np.nan), outcome=outcome,
         outcome_time=0.0, reason="", label="pulp",
     )  # fmt: skip
+
+
+def test_a_row_is_in_sample_by_its_worlds_physics_not_its_file_name() -> None:
+    from edgecut.config import config_dir, load_scenario
+    from edgecut.protocol.ensemble import world_hash
+    from edgecut.report.ensemble import world_label
+
+    root = config_dir()
+
+    def row(path: Path | None, world: str = "world-03") -> dict[str, object]:
+        h = None if path is None else world_hash(load_scenario(path).to_dict())
+        return {"world": world, "improved_name": "robust", "world_hash": h}
+
+    tuned = root / "calibrated/world-03.toml"
+    other = root / "paper-consistent/world-03.toml"
+    assert world_label(row(tuned)) == "world-03 (in-sample)"
+    assert world_label(row(tuned, "renamed")) == "renamed (in-sample)"
+    assert world_label(row(other)) == "world-03"  # another calibration's world-03
+    from edgecut.config import with_segments_per_fruit
+
+    k4 = with_segments_per_fruit(load_scenario(tuned), 4).to_dict()  # cut 4 to a fruit
+    assert world_label({"world": "w", "improved_name": "robust", "world_hash": world_hash(k4)}) == (
+        "w (in-sample)"
+    )
+    # Rows written before they carried the hash: by the tuning's file names.
+    assert world_label(row(None)) == "world-03 (in-sample)"
+    assert world_label(row(None, "harder_noisy")) == "harder_noisy"
+    assert world_label({**row(tuned), "improved_name": "memory"}) == "world-03"
+    assert world_hash({"not": "a scenario"}) is None and world_hash(None) is None

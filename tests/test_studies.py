@@ -31,6 +31,7 @@ TINY = ProtocolSizes(nominal=1, dataset=12, n_test=3, n_folds=3, closed_loop=1)
 ROW_KEYS = {
     "world", "n", "open_loop", "paper", "improved_name", "improved", "paper_vs_open",
     "improved_vs_paper", "torn", "early_paper", "bound", "table1_test", "dataset", "seconds",
+    "world_hash",
 }  # fmt: skip
 
 

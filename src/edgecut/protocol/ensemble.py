@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from edgecut.config import Scenario
-from edgecut.exceptions import InvalidValueError
+from edgecut.exceptions import EdgecutError, InvalidValueError
 from edgecut.protocol.paper import PAPER_SIZES, ProtocolSizes, reproduce
 
 __all__ = ["ensemble_row", "run_ensemble"]
@@ -38,7 +38,8 @@ def ensemble_row(world: str, results: Mapping[str, Any]) -> dict[str, Any]:
         ``improved`` (named ``improved_name``), ``paper_vs_open`` and ``improved_vs_paper``
         (McNemar ``b``, ``c``, ``p``), ``torn`` per row, ``early_paper`` (the paper's
         failures in the first second), ``bound`` (the paired fruits' success bound),
-        ``table1_test`` and ``dataset`` (the dataset's successes, or ``None``).
+        ``table1_test``, ``dataset`` (the dataset's successes, or ``None``) and
+        ``world_hash`` (:func:`world_hash`).
 
     Raises:
         InvalidValueError: If the results have no paired stage or no improved controller.
@@ -66,7 +67,24 @@ def ensemble_row(world: str, results: Mapping[str, Any]) -> dict[str, Any]:
         "bound": p["success_bound"],
         "table1_test": results["classifier"]["test"]["misclassification"],
         "dataset": results["dataset"]["success"] if "dataset" in results else None,
+        "world_hash": world_hash(results.get("config")),
     }
+
+
+def world_hash(config: Any) -> str | None:
+    """The configuration hash of a run's world at one segment a fruit (``None``: unknown).
+
+    What identifies a world whatever its file is called and however its fruits were cut:
+    :func:`edgecut.report.ensemble.world_label` marks a row in-sample by it.
+    """
+    from edgecut.config import scenario_from_dict, with_segments_per_fruit
+
+    if not isinstance(config, Mapping):
+        return None
+    try:
+        return with_segments_per_fruit(scenario_from_dict(dict(config)), 1).config_hash()
+    except EdgecutError:
+        return None
 
 
 def run_ensemble(

@@ -109,18 +109,41 @@ def _ci(k: int, n: int) -> str:
     return f"{k} ({100 * lo:.0f}-{100 * hi:.0f} %)"
 
 
-TUNED_ON: dict[str, frozenset[str]] = {
-    "robust": frozenset(f"world-{i:02d}" for i in range(1, 9)),
+TUNED_ON: dict[str, tuple[str, ...]] = {
+    "robust": tuple(f"calibrated/world-{i:02d}.toml" for i in range(1, 9)),
 }
-"""The worlds each controller's gains were tuned on (``robust``: ``configs/calibrated/world-*.toml``
-by CMA-ES, ``scripts/tune_controller.py``): its rows there are in-sample."""
+"""The shipped scenario files (under ``configs/``) each controller's gains were tuned on
+(``robust``: ``configs/calibrated/world-*.toml`` by CMA-ES, ``scripts/tune_controller.py``):
+its rows in those worlds are in-sample."""
+
+_TUNED_HASHES: dict[str, frozenset[str]] = {}
+
+
+def tuned_hashes(controller: str) -> frozenset[str]:
+    """The one-segment configuration hashes of the worlds ``controller`` was tuned on."""
+    if controller not in _TUNED_HASHES:
+        from edgecut.config import config_dir, load_scenario, with_segments_per_fruit
+
+        _TUNED_HASHES[controller] = frozenset(
+            with_segments_per_fruit(load_scenario(config_dir() / f), 1).config_hash()
+            for f in TUNED_ON.get(controller, ())
+        )
+    return _TUNED_HASHES[controller]
 
 
 def world_label(r: Mapping[str, Any]) -> str:
-    """The row's world, marked ``(in-sample)`` where the improved controller was tuned on it."""
-    world = str(r["world"])
-    tuned = TUNED_ON.get(str(r["improved_name"]), frozenset())
-    return f"{world} (in-sample)" if world in tuned else world
+    """The row's world, marked ``(in-sample)`` where the improved controller was tuned on it.
+
+    By the world's physics (``world_hash``), whatever its file is called: another
+    calibration's ``world-01.toml`` is not ``configs/calibrated/world-01.toml``. A row
+    written before rows carried the hash falls back to the file names the tuning used.
+    """
+    world, name = str(r["world"]), str(r["improved_name"])
+    if r.get("world_hash") is not None:
+        tuned = str(r["world_hash"]) in tuned_hashes(name)
+    else:
+        tuned = bool(TUNED_ON.get(name)) and world in {Path(f).stem for f in TUNED_ON.get(name, ())}
+    return f"{world} (in-sample)" if tuned else world
 
 
 def _split(r: Mapping[str, Any]) -> tuple[int, int] | None:
