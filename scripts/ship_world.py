@@ -8,7 +8,11 @@ calibration's headers already say (what they are conditioned on, the draw's para
 
 * ``--config``: the representative world, named ``NAME``;
 * ``--ensemble``: the ensemble's worlds, named ``NAME-posterior-NN``, so that a table over
-  two ensembles (``scripts/ensemble_table.py``) never sees two worlds of one name.
+  two ensembles (``scripts/ensemble_table.py``) never sees two worlds of one name;
+* ``--draw pNNN`` (optional): ``--config`` is that draw of the posterior predictive
+  (``predictive/pNNN.json``: its model and parameters, built as the calibration built it)
+  instead of the representative world, which then goes to ``--representative``. For a
+  world chosen among the predictive's draws by what it did: the label must say so.
 
 Every file is read back and checked as a scenario (:func:`edgecut.config.load_scenario`)
 before anything is written; the worlds' physics are the calibration's, unchanged
@@ -17,7 +21,8 @@ before anything is written; the worlds' physics are the calibration's, unchanged
 Usage:
     python scripts/ship_world.py calibrations/mechanisms-sessions --name paper-consistent
         --label "The paper-consistent world: ..." --config configs/paper-consistent.toml
-        --ensemble configs/paper-consistent
+        --ensemble configs/paper-consistent [--draw p095
+        --representative configs/paper-consistent/representative.toml]
 """
 
 from __future__ import annotations
@@ -52,6 +57,41 @@ def _relabel(
     return data, "\n".join(header)
 
 
+def _draw(cal: Path, args: Any, label: list[str]) -> tuple[dict[str, Any], str]:
+    """The scenario of predictive draw ``args.draw`` and its header."""
+    import json
+
+    import numpy as np
+
+    from edgecut.calibrate.priors import Priors
+    from edgecut.config import scenario_from_dict
+    from edgecut.exceptions import InvalidValueError
+
+    path = cal / "predictive" / f"{args.draw}.json"
+    if not path.is_file():
+        raise InvalidValueError(f"--draw {args.draw!r}: {path} does not exist")
+    plan = json.loads((cal / "calibration.json").read_text())
+    priors = Priors.model_validate(plan["priors"])
+    meta = json.loads(path.read_text())["meta"]
+    values = priors.values(meta["model"], np.asarray(meta["u"], dtype=np.float64))
+    data = priors.scenario(scenario_from_dict(plan["scenario"]), meta["model"], values).to_dict()
+    data["name"] = args.name
+    data["description"] = f"{' '.join(label)} (predictive draw {args.draw}, model {meta['model']})"
+    conditioned = [
+        line
+        for line in _header(cal / "representative.toml")
+        if line.startswith(("Conditioned", "  "))
+    ]
+    header = [
+        *label,
+        f"Shipped from {path} (model {meta['model']!r}, protocol seed {meta['seed']}) by "
+        "scripts/ship_world.py.",
+        *conditioned,
+        *(f"{n} = {v:.6g}" for n, v in values.items()),
+    ]
+    return data, "\n".join(header)
+
+
 def main(argv: list[str] | None = None) -> None:
     """Check every file, then write the representative world and the ensemble."""
     from edgecut.calibrate.ensemble import to_toml
@@ -67,7 +107,13 @@ def main(argv: list[str] | None = None) -> None:
     )
     ap.add_argument("--config", type=Path, required=True, help="The representative's file.")
     ap.add_argument("--ensemble", type=Path, required=True, help="The ensemble's folder.")
+    ap.add_argument("--draw", default=None, help="A predictive draw (pNNN) as --config.")
+    ap.add_argument(
+        "--representative", type=Path, default=None, help="With --draw: the representative's."
+    )
     args = ap.parse_args(argv)
+    if (args.draw is None) != (args.representative is None):
+        raise InvalidValueError("--draw and --representative go together")
 
     cal = args.calibration
     rep = cal / "representative.toml"
@@ -83,6 +129,9 @@ def main(argv: list[str] | None = None) -> None:
     label = [line for text in args.label for line in text.splitlines() if line.strip()]
     data, header = _relabel(rep, args.name, label, str(rep), "the representative world")
     jobs = [(args.config, data, header)]
+    if args.draw is not None:
+        data["name"] = f"{args.name}-representative"
+        jobs = [(args.representative, data, header), (args.config, *_draw(cal, args, label))]
     for k, path in enumerate(worlds, start=1):
         name = f"{args.name}-posterior-{k:02d}"
         data, header = _relabel(path, name, label, str(path), f"posterior draw {k}")

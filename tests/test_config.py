@@ -250,11 +250,12 @@ def test_every_shipped_scenario_file_loads_and_the_paper_consistent_ones_say_wha
         root / "paper-consistent.toml",
         *sorted((root / "paper-consistent").glob("*.toml")),
     ]
-    assert len(consistent) >= 9
+    assert len(consistent) >= 10  # the chosen draw, the representative, 8 posterior draws
+    assert "predictive draw p095, CHOSEN" in consistent[0].read_text(encoding="utf-8")
     names = set()
     for path in consistent:
         text = path.read_text(encoding="utf-8")
-        assert text.startswith("# The paper-consistent calibration's world")
+        assert text.startswith("# The paper-consistent world (issue 28), labelled for what it is.")
         assert "# Conditioned on: targets 'paper-all'" in text
         assert "priors 'mechanisms'" in text
         names.add(load_scenario(path).name)

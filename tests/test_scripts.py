@@ -301,6 +301,25 @@ def test_the_ship_script_labels_a_calibrations_worlds_and_keeps_their_physics(
     for world, original in zip(worlds, originals, strict=True):
         assert physics(world.path) == physics(original)
         assert world.scenario.name.startswith("shipped-posterior-")
+    # --draw: a predictive draw as the shipped world, the representative beside it.
+    drawn, rep = tmp_path / "drawn.toml", tmp_path / "drawn" / "representative.toml"
+    run_script(
+        "ship_world.py", str(cal), "--name", "drawn", "--label", "A chosen draw.",
+        "--config", str(drawn), "--ensemble", str(tmp_path / "drawn"), "--draw", "p003",
+        "--representative", str(rep), capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    assert physics(rep) == physics(cal / "representative.toml")
+    assert load_scenario(rep).name == "drawn-representative"
+    text = drawn.read_text()
+    assert "Shipped from " in text and "predictive/p003.json (model 'foam'" in text
+    assert "# Conditioned on: targets 'paper-all'" in text
+    assert physics(drawn) != physics(rep)
+    with pytest.raises(Exception, match="--draw and --representative go together"):
+        run_script(
+            "ship_world.py", str(cal), "--name", "x", "--label", "y", "--config",
+            str(tmp_path / "x.toml"), "--ensemble", str(tmp_path / "x"), "--draw", "p003",
+            capsys=capsys, monkeypatch=monkeypatch,
+        )  # fmt: skip
     with pytest.raises(Exception, match="expected a finished calibration folder"):
         run_script(
             "ship_world.py", str(tmp_path), "--name", "x", "--label", "y",
