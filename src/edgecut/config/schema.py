@@ -4,12 +4,7 @@ A scenario is a TOML file (read by :mod:`edgecut.config.files`) validated with p
 Every field has a unit in its name's docstring and a default taken from
 ``configs/paper.toml``'s sources. An unknown key is an error that names it; so is a value
 out of range (a negative radius, a peel thicker than the fruit, a stiffness of zero).
-
-Example:
-    >>> from edgecut.config import Scenario
-    >>> scenario = Scenario.default()
-    >>> scenario.fruit.radius.mean
-    0.06
+The package's docstring (:mod:`edgecut.config`) has an example.
 """
 
 from __future__ import annotations
