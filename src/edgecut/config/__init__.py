@@ -9,8 +9,8 @@ scenarios).
 Example:
     >>> from edgecut.config import Scenario
     >>> scenario = Scenario.default()
-    >>> scenario.fruit.radius.mean
-    0.06
+    >>> round(scenario.fruit.radius.mean, 4)  # the sourced world's posterior median (m)
+    0.0608
 """
 
 from edgecut.config.files import (
