@@ -44,7 +44,15 @@ from edgecut.executors import ExecutorError, open_executor
 from edgecut.seeding import fruit_rounds, segment_seed, trial_seed, trial_session
 from edgecut.sim import CuttingEnv
 from edgecut.store import TrialExistsError, TrialStore
-from edgecut.trial import Correction, Mode, TrialRecord, as_remembering, run_trial
+from edgecut.trial import (
+    Correction,
+    Mode,
+    TrialRecord,
+    as_remembering,
+    begin_segment,
+    end_segment,
+    run_trial,
+)
 
 __all__ = [
     "CampaignError",
@@ -290,19 +298,7 @@ def run_campaign_trial(
     remembering = as_remembering(worker.controller) if per_fruit > 1 else None
     if remembering is not None:
         assert segment is not None
-        if segment[1] == 0:
-            if memory is not None:
-                raise InvalidValueError(
-                    f"trial {index} is its fruit's first segment: it starts with no memory; got one"
-                )
-            remembering.begin_fruit()
-        else:
-            if memory is None:
-                raise InvalidValueError(
-                    f"trial {index} is segment {segment[1]} of its fruit: it needs the memory "
-                    f"trial {index - 1} left; got None"
-                )
-            remembering.load_memory(dict(memory))
+        begin_segment(remembering, segment[1], memory, index)
     record = run_trial(
         worker.env,
         worker.dmp,
@@ -318,8 +314,7 @@ def run_campaign_trial(
     if segment is not None:
         record.fruit_index = int(index) // per_fruit
     if remembering is not None:
-        remembering.end_segment(record.outcome)
-        record.memory = remembering.memory_state()
+        end_segment(remembering, record)
     return record
 
 

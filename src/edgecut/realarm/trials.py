@@ -269,7 +269,7 @@ def next_segment(
             not a fruit session's.
     """
     from edgecut.seeding import segment_seed, trial_seed
-    from edgecut.trial import as_remembering
+    from edgecut.trial import as_remembering, begin_segment, end_segment
 
     done = sorted(store.indices())
     last = store.read(done[-1]) if done else None
@@ -292,15 +292,14 @@ def next_segment(
     remembering = as_remembering(controller) if controller is not None else None
     index = done[-1] + 1 if done else 0
     if remembering is not None:
-        _recall(remembering, k, last, index)
+        begin_segment(remembering, k, last.memory if last is not None and k > 0 else None, index)
     rec = run_robot_trial(
         robot, dmp, controller, seed=segment_seed(fruit_seed, k), segment=(fruit_seed, k),
         **kwargs,
     )  # fmt: skip
     rec.fruit_index = fruit
     if remembering is not None:
-        remembering.end_segment(rec.outcome)
-        rec.memory = remembering.memory_state()
+        end_segment(remembering, rec)
     store.write(index, rec)
     return rec
 
@@ -349,7 +348,7 @@ def stored_trials(
             segment after the first whose stored predecessor has no memory for a
             remembering controller.
     """
-    from edgecut.trial import as_remembering
+    from edgecut.trial import as_remembering, begin_segment, end_segment
 
     if (segments is not None) != (per_fruit > 1) or (
         segments is not None and len(segments) != len(seeds)
@@ -372,27 +371,14 @@ def stored_trials(
             if place is not None:
                 place(i // per_fruit, segment[1], per_fruit)
             if remembering is not None:
-                _recall(remembering, segment[1], records[-1] if records else None, i)
+                before = records[-1].memory if records and segment[1] > 0 else None
+                begin_segment(remembering, segment[1], before, i)
         rec = run_robot_trial(robot, dmp, controller, seed=seed, **session, **kwargs)
         if segment is not None:
             rec.fruit_index = i // per_fruit
         if remembering is not None:
-            remembering.end_segment(rec.outcome)
-            rec.memory = remembering.memory_state()
+            end_segment(remembering, rec)
         store.write(i, rec)
         echo(f"{what} {i}: {trial_line(rec)}")
         records.append(rec)
     return records
-
-
-def _recall(remembering: Any, k: int, before: TrialRecord | None, i: int) -> None:
-    """The memory trial ``i`` (segment ``k`` of its fruit) starts from."""
-    if k == 0:
-        remembering.begin_fruit()
-        return
-    if before is None or before.memory is None:
-        raise InvalidValueError(
-            f"trial {i} is segment {k} of its fruit: it needs the memory trial {i - 1} left, "
-            "and the store has none; run the fruit's segments from its first"
-        )
-    remembering.load_memory(dict(before.memory))

@@ -35,7 +35,7 @@ controller, and its optional capabilities, resolved once per trial), ``record``
 capabilities are :mod:`edgecut.robot.capabilities`'.
 """
 
-from edgecut.trial.controller import Remembering, as_remembering
+from edgecut.trial.controller import Remembering, as_remembering, begin_segment, end_segment
 from edgecut.trial.loop import (
     N_SNAPSHOTS,
     Correction,
@@ -65,6 +65,8 @@ __all__ = [
     "TrialRecord",
     "TrialSteps",
     "as_remembering",
+    "begin_segment",
+    "end_segment",
     "failure_onset",
     "is_early_failure",
     "label_of",

@@ -33,7 +33,9 @@ __all__ = [
     "Reversing",
     "as_correction",
     "as_remembering",
+    "begin_segment",
     "controller_capabilities",
+    "end_segment",
 ]
 
 
@@ -174,6 +176,39 @@ def as_remembering(controller: object | None) -> Remembering | None:
     for n in _REMEMBERING:
         bound_method(controller, "controller", n, required=True)
     return cast(Remembering, controller)
+
+
+def begin_segment(
+    remembering: Remembering, segment: int, memory: dict[str, Any] | None, index: int
+) -> None:
+    """Start segment ``segment`` of a fruit: a new fruit's memory, or the one left before.
+
+    The first segment (0) starts from :meth:`Remembering.begin_fruit` and takes no
+    ``memory``; any later one from ``memory``, what the segment before it left (its
+    record's ``memory``). ``index`` is the trial's, for the error.
+
+    Raises:
+        InvalidValueError: A memory for a first segment, or none for a later one.
+    """
+    if segment == 0:
+        if memory is not None:
+            raise InvalidValueError(
+                f"trial {index} is its fruit's first segment: it starts with no memory; got one"
+            )
+        remembering.begin_fruit()
+        return
+    if memory is None:
+        raise InvalidValueError(
+            f"trial {index} is segment {segment} of its fruit: it needs the memory "
+            f"trial {index - 1} left; got None"
+        )
+    remembering.load_memory(dict(memory))
+
+
+def end_segment(remembering: Remembering, record: Any) -> None:
+    """Tell the controller the segment's outcome and store its memory with the record."""
+    remembering.end_segment(record.outcome)
+    record.memory = remembering.memory_state()
 
 
 @dataclass(frozen=True, eq=False)
