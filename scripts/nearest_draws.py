@@ -13,7 +13,15 @@ stored simulations (``--files``: by default the posterior predictive,
   freedom as statistics, were the draw the truth;
 * ``held out``: each held-out count's squared z under a binomial variance on both sides,
   times the closed loop's design effect for a closed-loop count;
-* ``all``: their sum.
+* ``all``: their sum;
+* ``closed loop``: the closed loop's counts alone (Table II: its successes and its early
+  failures, fitted or held out), each squared z under the binomial variance of both sides
+  times the closed loop's design effect: how near a draw comes to the paper's controller
+  failing as the paper says it did, whatever its Table I.
+
+``--by`` orders the table by one of them (``all`` by default). ``--by closed-loop`` is the
+rule that chose the shipped paper-consistent world (``configs/paper-consistent.toml``):
+the draw nearest Table II as published; docs/calibration.md says what that choice costs.
 
 A yardstick, not a fit: the nearest draw of 100 is the nearest of 100, and a chi-square
 quantile beside each row says whether it is near in absolute terms. Prints a table;
@@ -22,7 +30,7 @@ quantile beside each row says whether it is near in absolute terms. Prints a tab
 Usage:
     python scripts/nearest_draws.py calibrations/mechanisms-sessions --top 10
     python scripts/nearest_draws.py calibrations/mechanisms-sessions
-        --files /tmp/recount/p*.json
+        --files /tmp/recount/p*.json [--by closed-loop]
 """
 
 from __future__ import annotations
@@ -53,7 +61,7 @@ def noise_models(summary: dict[str, Any]) -> dict[str, Any]:
 def distances(
     stats: dict[str, float], model: Any, observed: dict[str, float], trials: dict[str, int]
 ) -> dict[str, float]:
-    """``fitted``, ``held out`` and ``all`` distances of one draw's statistics."""
+    """``fitted``, ``held_out``, ``all`` and ``closed_loop`` distances of one draw's statistics."""
     from scipy import stats as st
 
     names = list(model.names)
@@ -62,23 +70,25 @@ def distances(
     cov = model.covariance(sim)[0]
     r = obs - sim[0]
     fitted = float(r @ np.linalg.solve(cov, r))
-    held = 0.0
     design = 1.0
     if "closed_loop.success" in names:
         j = names.index("closed_loop.success")
         design = 0.5 * (model.design("obs", j) + model.design("sim", j))
-    for name, value in observed.items():
-        if name in names or name not in stats or name not in trials:
-            continue
+
+    def z2(name: str) -> float:
         n = trials[name]
-        p = min(max(0.5 * (value + stats[name]), 0.5 / n), 1.0 - 0.5 / n)
+        p = min(max(0.5 * (observed[name] + stats[name]), 0.5 / n), 1.0 - 0.5 / n)
         var = 2.0 * p * (1.0 - p) / n * (design if name.startswith("closed_loop.") else 1.0)
-        held += (value - stats[name]) ** 2 / var
+        return (observed[name] - stats[name]) ** 2 / var
+
+    counted = [n for n in observed if n in stats and n in trials]
+    held = sum(z2(n) for n in counted if n not in names)
     return {
         "fitted": fitted,
         "fitted_quantile": float(st.chi2.cdf(fitted, len(names))),
         "held_out": held,
         "all": fitted + held,
+        "closed_loop": sum(z2(n) for n in counted if n.startswith("closed_loop.")),
     }
 
 
@@ -109,6 +119,9 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("calibration", type=Path, help="A finished calibration folder.")
     ap.add_argument("--files", default=None, help="Simulations to rank (default: predictive).")
     ap.add_argument("--top", type=int, default=None, help="Only the N nearest.")
+    ap.add_argument(
+        "--by", choices=("all", "fitted", "closed-loop"), default="all", help="The order."
+    )
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
 
@@ -134,17 +147,20 @@ def main(argv: list[str] | None = None) -> None:
             raise SystemExit(f"{path}: model {meta['model']!r} is not in {cal}/summary.json")
         d = distances(stats, models[meta["model"]], observed, trials)
         rows.append({"file": path, "model": meta["model"], **d, "statistics": stats})
-    rows.sort(key=lambda r: r["all"])
+    rows.sort(key=lambda r: r[args.by.replace("-", "_")])
     rows = rows[: args.top]
     cols = [_short(n) for n in observed]
     head = " ".join(f"{c:>8s}" for c in cols)
-    print(f"rank  {'model':22s} {'all':>6s} {'fitted':>6s} (chi2 q) {'held':>5s}  {head}")
-    print(f"{'paper':51s}  " + " ".join(f"{observed[n]:8.3f}" for n in observed))
+    print(
+        f"rank  {'model':22s} {'all':>6s} {'fitted':>6s} (chi2 q) {'held':>5s} {'CL':>5s}  {head}"
+    )
+    print(f"{'paper':57s}  " + " ".join(f"{observed[n]:8.3f}" for n in observed))
     for k, r in enumerate(rows, start=1):
         values = " ".join(f"{r['statistics'].get(n, math.nan):8.3f}" for n in observed)
         print(
             f"{k:4d}  {r['model']:22s} {r['all']:6.1f} {r['fitted']:6.1f} "
-            f"({r['fitted_quantile']:.3f}) {r['held_out']:5.1f}  {values}  {Path(r['file']).name}"
+            f"({r['fitted_quantile']:.3f}) {r['held_out']:5.1f} {r['closed_loop']:5.1f}  {values}  "
+            f"{Path(r['file']).name}"
         )
     if args.json is not None:
         args.json.write_text(json.dumps(rows, indent=1))

@@ -358,3 +358,16 @@ def test_the_nearest_draws_script_ranks_a_calibrations_draws(
     assert d["all"] == pytest.approx(0.0, abs=1e-12)
     off = {**observed, "closed_loop.success": observed["closed_loop.success"] - 0.2}
     assert distances(off, model, observed, trials)["fitted"] > 1.0
+    # The closed loop's own distance sees only the closed loop's counts.
+    trials = {n: targets.trials(n) for n in ("closed_loop.success", "nominal.success")}
+    assert d["closed_loop"] == pytest.approx(0.0, abs=1e-12)
+    assert distances(off, model, observed, trials)["closed_loop"] > 1.0
+    nominal = {**observed, "nominal.success": observed["nominal.success"] + 0.3}
+    assert distances(nominal, model, observed, trials)["closed_loop"] == pytest.approx(0.0)
+    # --by closed-loop orders by it.
+    run_script(
+        "nearest_draws.py", str(cal), "--by", "closed-loop", "--json", str(tmp_path / "c.json"),
+        capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    rows = json.loads((tmp_path / "c.json").read_text())
+    assert [r["closed_loop"] for r in rows] == sorted(r["closed_loop"] for r in rows)
