@@ -120,6 +120,9 @@ def main() -> None:
     # of the same ticks run and reported a success first (the clamp runs every tick).
     inner = robust_law()
     memory = FruitMemory(inner, controller_spec("memory").memory)
+    # And on a fruit's first segment: no corridor yet, the offset along the normal still
+    # measured at every tick past ``from_phase`` (what the belief learns from).
+    first = FruitMemory(robust_law(), controller_spec("memory").memory)
 
     total = args.ticks + args.warmup
     radius = 0.03
@@ -157,12 +160,18 @@ def main() -> None:
     def robust_tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(robust, i, q)
 
-    def memory_tick(i: int, q: np.ndarray) -> np.ndarray:
+    def memory_tick_with(m: FruitMemory, i: int, q: np.ndarray) -> np.ndarray:
         row = nominal[i]
-        offset, _ = memory.correct(i * 24 // total, i / total, states[i], row)
+        offset, _ = m.correct(i * 24 // total, i / total, states[i], row)
         commanded = row.copy()
         commanded[:3] += offset
         return arm.ik_step(q, commanded, dt=dt, posture_gain=0.0)
+
+    def memory_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return memory_tick_with(memory, i, q)
+
+    def first_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return memory_tick_with(first, i, q)
 
     memory.begin_fruit()
     memory.reset()
@@ -170,6 +179,7 @@ def main() -> None:
         memory.correct(i * 24 // total, i / total, states[i], nominal[i])
     memory.end_segment("success")
     assert memory.corridor(0.5)[0] > -np.inf  # the corridor is on for the timed ticks
+    first.begin_fruit()
 
     mink_step = mink_ik_step(arm, q0, dt)
 
@@ -188,6 +198,7 @@ def main() -> None:
         ("edgecut radial tick (+radial)", radial_tick),
         ("edgecut robust tick (+PI law)", robust_tick),
         ("edgecut memory tick (robust + corridor)", memory_tick),
+        ("edgecut memory tick (first segment)", first_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
@@ -197,6 +208,7 @@ def main() -> None:
         radial.reset()
         robust.reset()
         memory.reset()
+        first.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -217,7 +229,12 @@ def main() -> None:
         results["edgecut robust tick (+PI law)"],
         results["edgecut memory tick (robust + corridor)"],
     )
+    one = results["edgecut memory tick (first segment)"]
     print(f"ratio memory tick / robust tick: median {np.median(mem) / np.median(rob):.2f}x")
+    print(
+        f"ratio memory tick (first segment) / robust tick: median "
+        f"{np.median(one) / np.median(rob):.2f}x"
+    )
     for name in (
         "edgecut full tick (belief+law+IK)",
         "edgecut servo tick (+filter, integral)",
@@ -225,6 +242,7 @@ def main() -> None:
         "edgecut radial tick (+radial)",
         "edgecut robust tick (+PI law)",
         "edgecut memory tick (robust + corridor)",
+        "edgecut memory tick (first segment)",
     ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6

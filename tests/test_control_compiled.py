@@ -94,7 +94,10 @@ def _run(ctl: UncertaintyFeedback, states: list[RobotState], nominal: np.ndarray
     for i, s in enumerate(states):
         offset, p = ctl.correct(i % 24, i / len(states), s, nominal[i])
         filtered = None if ctl.belief_filter is None else ctl.belief_filter.belief  # type: ignore[attr-defined]
-        out.append((offset.tobytes(), p, ctl._s, ctl.abort_reason, len(ctl.events), filtered))
+        d = ctl.tick_direction
+        if d is not None:  # the direction the tick used, as the wrapper would work it out
+            assert d == tuple(ctl.direction(i / len(states), s, nominal[i]).tolist())
+        out.append((offset.tobytes(), p, ctl._s, ctl.abort_reason, len(ctl.events), filtered, d))
     return out
 
 
@@ -125,6 +128,9 @@ def test_faulty_ticks_take_the_python_path_and_record_the_same_events() -> None:
         fast, ref = controller(name, None), controller(name, False)
         assert _run(fast, bad, nominal) == _run(ref, bad, nominal)
         assert fast.events == ref.events and fast.bad_ticks == ref.bad_ticks >= 2
+        ticks = _run(fast, bad, nominal)
+        assert ticks[2][-1] is None and ticks[5][-1] is None  # held ticks: no direction
+        assert ticks[0][-1] is not None
 
 
 def test_a_force_over_the_limit_aborts_as_the_python_path_does() -> None:

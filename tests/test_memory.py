@@ -200,6 +200,49 @@ def test_the_memory_resumes_to_the_bit_and_refuses_a_bad_state() -> None:
         b.load_memory({"belief": a.belief.to_dict(), "shift": 1.0})
 
 
+TOUCH = MemoryGains(corridor=False, touch=True, touch_from="stuck", touch_scale=1.0,
+                    stuck_push=0.002, touch_cap=0.01)  # fmt: skip
+
+
+def test_the_touch_map_learns_only_from_stuck_segments_and_keeps_the_law_above_it() -> None:
+    memory = FruitMemory(robust_like(), TOUCH)
+    memory.begin_fruit()
+    assert run(memory, 3) == run(robust_like(), 3)  # nothing learnt: robust to the bit
+    memory.end_segment("success")  # touch_from="stuck": a good segment teaches it nothing
+    assert memory.touch is not None and not memory.touch.floor.any()
+    assert run(memory, 4) == run(robust_like(), 4)
+    memory.end_segment("stuck_in_peel")
+    assert memory.touch.floor.max() > 0.0
+    held = run(memory, 5)
+    d = memory.inner.direction(0.5, states(5)[0], START.as_array())
+    for i, b in enumerate(held[1:]):
+        floor = memory.touch.at(i / 24)
+        s = float(np.frombuffer(b, dtype=np.float64) @ d)
+        assert s >= floor - 1e-12
+    state = json.loads(json.dumps(memory.memory_state()))
+    other = FruitMemory(robust_like(), TOUCH)
+    other.load_memory(state)
+    assert run(memory, 6) == run(other, 6)
+    del state["touch"]
+    with pytest.raises(InvalidValueError, match="memory must have touch"):
+        other.load_memory(state)
+    memory.begin_fruit()
+    assert not memory.touch.floor.any()
+
+
+def test_the_measured_offsets_are_the_ticks_own_projections() -> None:
+    memory = FruitMemory(robust_like())
+    memory.begin_fruit()
+    offsets = run(memory, 7)[1:]
+    phase, s = memory._offsets()
+    d = memory.inner.direction(0.5, states(7)[0], START.as_array()).tolist()
+    ticks = [i for i in range(24) if i / 24 >= memory.gains.from_phase]
+    assert phase.tolist() == [i / 24 for i in ticks]
+    for i, value in zip(ticks, s.tolist(), strict=True):
+        ox, oy, oz = np.frombuffer(offsets[i], dtype=np.float64).tolist()
+        assert value == ox * d[0] + oy * d[1] + oz * d[2]
+
+
 def test_memory_gains_refuse_bad_values() -> None:
     with pytest.raises(InvalidValueError, match="n_coef"):
         MemoryGains(n_coef=0)
@@ -209,6 +252,10 @@ def test_memory_gains_refuse_bad_values() -> None:
         MemoryGains(prior_std=0.0)
     with pytest.raises(InvalidValueError, match="caution"):
         MemoryGains(caution=-1.0)
+    with pytest.raises(InvalidValueError, match="touch_from must be"):
+        MemoryGains(touch=True, touch_from="often")
+    with pytest.raises(InvalidValueError, match="touch_scale"):
+        MemoryGains(touch_scale=1.5)
     with pytest.raises(InvalidValueError, match="inner must be an UncertaintyFeedback"):
         FruitMemory(object())  # type: ignore[arg-type]
 

@@ -79,7 +79,7 @@ def correction(
     force: np.ndarray,
     out: np.ndarray,
 ) -> int:
-    """One tick's correction into ``out`` = ``[offset (3), belief, s, |force|]``.
+    """One tick's correction into ``out`` = ``[offset (3), belief, s, |force|, d (3)]``.
 
     Args:
         effort: (n,) joint efforts.
@@ -105,7 +105,7 @@ def correction(
         belief_only: Stop at the belief, ``out`` = ``[d (3), belief, -, |force|]``: a
             controller with a belief filter runs the filter and the law in Python.
         force: (3,) work array: the force estimate.
-        out: (6,) result.
+        out: (9,) result (``d``, the tick's unit direction, unset with ``belief_only``).
 
     Returns:
         A status: :data:`OK` or the reason the Python path must take the tick.
@@ -165,6 +165,7 @@ def correction(
         s = min(max(s_i + k * e, max(floor, -limit)), limit)
     out[0], out[1], out[2] = s * dx, s * dy, s * dz
     out[3], out[4] = p, s_i
+    out[6], out[7], out[8] = dx, dy, dz
     return OK
 
 
@@ -207,7 +208,7 @@ class FastCorrection:
             ),
             *((pi.end_phase, pi.max_dt, pi.entry_bias, pi.entry_phase) if pi else (0.0,) * 4),
         ]
-        self.out = np.zeros(6)
+        self.out = np.zeros(9)
         # correction's arguments, the tick's own ones (0-2, 8, 13, 14, 16-18) set per call
         self._args: list[Any] = [
             dummy, 0.0, dummy, self.use_force, self.fn, self.model, self.data, self.site_id,

@@ -69,6 +69,9 @@ from edgecut.robot.base import RobotState
 
 __all__ = ["BeliefModel", "BeliefFilterLike", "UncertaintyFeedback"]
 
+_KERNEL = object()
+"""``tick_direction``'s mark: the compiled tick's ``out[6:9]`` holds the direction."""
+
 
 class BeliefModel(Protocol):
     """What the controller needs of a classifier (:class:`edgecut.medium.MediumClassifier`)."""
@@ -233,6 +236,7 @@ class UncertaintyFeedback:
         self._last_t: float | None = None
         self._last_stamp: int | None = None
         self._bad_run = 0
+        self._tick_direction: Any = None
         self.bad_ticks = 0
         self.clamped_ticks = 0
         self.events: list[dict[str, Any]] = []
@@ -257,6 +261,22 @@ class UncertaintyFeedback:
             )
             self.record_event(state.t, "abort", reason=self.abort_reason)
         return self._offset.copy(), self._belief
+
+    @property
+    def tick_direction(self) -> tuple[float, float, float] | None:
+        """The unit direction (3 floats) the last :meth:`correct` used, or ``None``.
+
+        ``None`` when that tick was not corrected (unusable efforts held the last
+        correction) or before any. A wrapper that works along the same direction
+        (:class:`~edgecut.control.memory.FruitMemory`) reads it rather than working it out
+        again: the same numbers, to the bit, at no cost to the tick.
+        """
+        d = self._tick_direction
+        if d is _KERNEL:
+            assert self._fast is not None
+            x, y, z = self._fast.out[6:9].tolist()
+            return (x, y, z)
+        return d
 
     def direction(self, phase: float, state: RobotState, nominal: np.ndarray) -> np.ndarray:
         """The schedule's direction at this tick (the tool's rotation or the nominal pose)."""
@@ -287,6 +307,7 @@ class UncertaintyFeedback:
             ``(offset, belief)``: the (3,) position correction (m), finite and within the
             limits, and the belief used (the last valid one when the efforts were unusable).
         """
+        self._tick_direction = None
         if self._fast is not None:
             done = self._correct_fast(self._fast, time_index, phase, state, nominal)
             if done is not None:
@@ -329,6 +350,7 @@ class UncertaintyFeedback:
             self._s = float(out[4])
         self._offset = out[:3].copy()
         self._belief = p = float(out[3])
+        self._tick_direction = _KERNEL  # out[6:9], read only if asked (tick_direction)
         return self._offset.copy(), p
 
     def _correct(
@@ -382,6 +404,7 @@ class UncertaintyFeedback:
         if not math.isfinite(p):
             return self._bad(state, "non-finite belief")
         dx, dy, dz = d.tolist()
+        self._tick_direction = (dx, dy, dz)
         self._bad_run = 0
         clamped = False
         if not 0.0 <= p <= 1.0:  # a broken classifier: a probability outside [0, 1]

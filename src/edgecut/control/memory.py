@@ -43,6 +43,7 @@ import numpy as np
 from edgecut._validation import check_in_range, check_positive
 from edgecut.control.boundary_belief import BoundaryBelief, basis, fit_profile
 from edgecut.control.feedback import UncertaintyFeedback
+from edgecut.control.touch_map import TouchMap
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot.base import RobotState
 
@@ -78,6 +79,15 @@ class MemoryGains:
             it than the fruit's good path less the half-width).
         from_phase: Corrections before this phase are left out of the measurement (the
             entry, where the law's floor and not the fruit sets the offset).
+        touch: Keep the law above the fruit's :class:`~edgecut.control.touch_map.TouchMap`
+            too: the envelope of every earlier segment's offsets, looking ahead.
+        touch_lead: The map's look-ahead (phase).
+        touch_scale: The fraction of the envelope kept as the floor.
+        touch_cap: The map's largest floor (m).
+        stuck_push: After a segment reported stuck, the floor over the ``touch_lead``
+            before where it stuck rises to its largest offset there plus this (m).
+        touch_from: The segments the map learns from: ``"all"`` or ``"stuck"`` (only those
+            reported stuck in the peel; until one is, the controller is ``robust``).
     """
 
     n_coef: int = 2
@@ -94,6 +104,12 @@ class MemoryGains:
     max_level: int = 2
     ceiling: bool = False
     from_phase: float = 0.15
+    touch: bool = False
+    touch_lead: float = 0.1
+    touch_scale: float = 0.8
+    touch_cap: float = 0.008
+    stuck_push: float = 0.0
+    touch_from: str = "all"
 
     def __post_init__(self) -> None:
         if isinstance(self.n_coef, bool) or not isinstance(self.n_coef, int):
@@ -101,7 +117,7 @@ class MemoryGains:
         check_in_range(self.n_coef, "n_coef", 1, 4)
         for name in ("prior_std", "segment_std"):
             object.__setattr__(self, name, check_positive(getattr(self, name), name))
-        for name in ("ceiling", "corridor"):
+        for name in ("ceiling", "corridor", "touch"):
             if not isinstance(getattr(self, name), bool):
                 raise InvalidValueError(
                     f"{name} must be true or false; got {getattr(self, name)!r}"
@@ -111,11 +127,15 @@ class MemoryGains:
         check_in_range(self.max_level, "max_level", 0, 10)
         for name in (
             "width", "caution", "stuck_step", "torn_step", "max_shift", "setpoint_step",
-            "contact_step",
+            "contact_step", "touch_cap", "stuck_push",
         ):  # fmt: skip
             value = check_positive(getattr(self, name), name, allow_zero=True)
             object.__setattr__(self, name, value)
         object.__setattr__(self, "from_phase", check_in_range(self.from_phase, "from_phase", 0, 1))
+        if self.touch_from not in ("all", "stuck"):
+            raise InvalidValueError(f"touch_from must be 'all' or 'stuck'; got {self.touch_from!r}")
+        for name in ("touch_lead", "touch_scale"):
+            object.__setattr__(self, name, check_in_range(getattr(self, name), name, 0, 1))
 
     def to_dict(self) -> dict[str, Any]:
         """JSON-safe fields."""
@@ -171,7 +191,10 @@ class FruitMemory:
         self._centre: np.ndarray | None = None  # the corridor's centre profile, if any
         self._coefs: tuple[float, ...] = ()
         self._half = math.inf
-        self._trace: list[tuple[float, float]] = []
+        self._trace: list[tuple[float, Any]] = []  # (phase, s) or (phase, (offset, d))
+        self.touch = (
+            TouchMap(lead=g.touch_lead, scale=g.touch_scale, cap=g.touch_cap) if g.touch else None
+        )
         self.reset()
 
     # ------------------------------------------------------------- within a segment
@@ -196,25 +219,58 @@ class FruitMemory:
     def correct(
         self, time_index: int, phase: float, state: RobotState, nominal: np.ndarray
     ) -> tuple[np.ndarray, float]:
-        """The wrapped law's correction, kept inside the corridor."""
-        offset, p = self.inner.correct(time_index, phase, state, nominal)
+        """The wrapped law's correction, kept inside the corridor and above the touch map.
+
+        The offset along the normal is taken with the wrapped law's own direction of this
+        tick (:attr:`~edgecut.control.UncertaintyFeedback.tick_direction`), worked out
+        again only on a tick the law took by its Python path without one. Where neither
+        the corridor nor the map bounds this tick, what the measurement needs is kept and
+        the projection is done between segments: the tick is the wrapped law's.
+        """
+        inner = self.inner
+        offset, p = inner.correct(time_index, phase, state, nominal)
         phase = float(phase)
-        held = self._centre is not None and self.gains.corridor
-        if held or phase >= self.gains.from_phase:
-            dx, dy, dz = self.inner.direction(phase, state, nominal).tolist()
+        low, high = (-math.inf, math.inf) if self._centre is None else self.corridor(phase)
+        touch = self.touch
+        if touch is not None:
+            floor = touch.at(phase)
+            if floor > low:
+                low = floor
+        if low != -math.inf or high != math.inf:
+            d = inner.tick_direction
+            dx, dy, dz = inner.direction(phase, state, nominal).tolist() if d is None else d
             ox, oy, oz = offset.tolist()
             s = ox * dx + oy * dy + oz * dz
-            if held:
-                low, high = self.corridor(phase)
-                clamped = min(max(s, low), high)
-                if clamped != s and math.isfinite(clamped):
-                    k = clamped - s
-                    offset = np.array((ox + k * dx, oy + k * dy, oz + k * dz))
-                    s = clamped
-                self.inner.clamp_state(low, high)
+            clamped = min(max(s, low), high)
+            if clamped != s and math.isfinite(clamped):
+                k = clamped - s
+                offset = np.array((ox + k * dx, oy + k * dy, oz + k * dz))
+                s = clamped
+            inner.clamp_state(low, high)
             if phase >= self.gains.from_phase and math.isfinite(s):
                 self._trace.append((phase, s))
+        elif phase >= self.gains.from_phase:
+            d = inner.tick_direction
+            if d is None:
+                d = tuple(inner.direction(phase, state, nominal).tolist())
+            self._trace.append((phase, (offset, d)))
         return offset, p
+
+    def _offsets(self) -> np.ndarray:
+        """(2, m): the segment's phases and offsets along the normal, in tick order.
+
+        The ticks :meth:`correct` left unprojected are projected here with the arithmetic
+        it would have used (the same numbers, to the bit).
+        """
+        rows = []
+        for phase, item in self._trace:
+            if not isinstance(item, float):
+                (ox, oy, oz), (dx, dy, dz) = item[0].tolist(), item[1]
+                item = ox * dx + oy * dy + oz * dz
+                if not math.isfinite(item):
+                    continue
+            rows.append((phase, item))
+        return np.array(rows, dtype=np.float64).reshape(-1, 2).T
 
     def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
         """The wrapped law's entry offset, kept inside the corridor at the path's start."""
@@ -243,6 +299,8 @@ class FruitMemory:
     def begin_fruit(self) -> None:
         """A new fruit: the prior, no shift, no corridor."""
         self.belief.reset()
+        if self.touch is not None:
+            self.touch.reset()
         self.shift = 0.0
         self.level = 0
         self._replan()
@@ -258,11 +316,16 @@ class FruitMemory:
                 f"outcome must be one of {', '.join(OUTCOMES)}; got {outcome!r}"
             )
         g = self.gains
-        if outcome == "success" and self._trace:
-            phase, s = np.array(self._trace).T
+        phase, s = self._offsets()
+        if outcome == "success" and len(phase):
             measured = fit_profile(phase, s, g.n_coef)
             if measured is not None:
                 self.belief.add(measured)
+        learn = g.touch_from == "all" or outcome == "stuck_in_peel"
+        if self.touch is not None and len(phase) and learn:
+            self.touch.add(phase, s)
+            if outcome == "stuck_in_peel" and g.stuck_push > 0.0:
+                self.touch.push(float(phase[-1]), g.stuck_push)
         if outcome == "stuck_in_peel":
             self.shift = min(self.shift + g.stuck_step, g.max_shift)
             self.level = min(self.level + 1, g.max_level)
@@ -284,11 +347,14 @@ class FruitMemory:
 
     def memory_state(self) -> dict[str, Any]:
         """The belief's sums and the shift (JSON-safe)."""
-        return {
+        state = {
             "belief": self.belief.to_dict(),
             "shift": float(self.shift),
             "level": int(self.level),
         }
+        if self.touch is not None:
+            state["touch"] = self.touch.to_dict()
+        return state
 
     def load_memory(self, state: dict[str, Any]) -> None:
         """Take up :meth:`memory_state`'s state and plan the segment from it.
@@ -307,6 +373,10 @@ class FruitMemory:
         level = state.get("level", 0)
         if isinstance(level, bool) or not isinstance(level, int):
             raise InvalidValueError(f"memory level must be an int; got {level!r}")
+        if self.touch is not None:
+            if "touch" not in state:
+                raise InvalidValueError(f"memory must have touch (its map); got {state!r:.80}")
+            self.touch.load(state["touch"])
         self.belief.load(state["belief"])
         self.shift = check_in_range(float(shift), "memory shift", -cap, cap)
         self.level = int(
