@@ -12,7 +12,9 @@ import json
 import runpy
 import sys
 from pathlib import Path
+from typing import Any
 
+import numpy as np
 import pytest
 from typer.testing import CliRunner
 
@@ -371,3 +373,101 @@ def test_the_nearest_draws_script_ranks_a_calibrations_draws(
     )  # fmt: skip
     rows = json.loads((tmp_path / "c.json").read_text())
     assert [r["closed_loop"] for r in rows] == sorted(r["closed_loop"] for r in rows)
+
+
+def _ablation(path: Path, robust: int, memory: int, beyond: int = 0) -> Path:
+    """A minimal ``ablation.json`` of a fruit session: 10 fruits of 4 segments."""
+
+    def ctl(success: int, torn: int, first: int) -> dict:
+        return {
+            "success": success,
+            "failures": {"stuck_in_peel": 40 - success - torn, "segment_torn": torn},
+            "by_segment": [{"segment": 0, "success": first, "trials": 10}],
+            "vs_robust_clustered": {
+                "b": 3,
+                "c": 5,
+                "p": 0.4,
+                "difference": -0.05,
+                "difference_ci": [-0.15, 0.05],
+            },  # fmt: skip
+        }
+
+    table = {
+        "trials": 10,
+        "segments_per_fruit": 4,
+        "rows": {"paper": ctl(20, 1, 5), "robust": ctl(robust, 2, 8), "memory": ctl(memory, 3, 8)},
+        "success_bound": {
+            "bound": 38,
+            "shares": {
+                "robust": {"share": robust / 38, "beyond": 0},
+                "memory": {"share": (memory - beyond) / 38, "beyond": beyond},
+            },
+            "later_shares": {"robust": {"bound": 28, "share": 0.9, "beyond": 0}},
+        },
+    }
+    path.mkdir(parents=True)
+    (path / "ablation.json").write_text(json.dumps(table))
+    return path
+
+
+def test_the_session_table_puts_every_world_in_one_table(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    a = _ablation(tmp_path / "a", robust=34, memory=30)
+    b = _ablation(tmp_path / "b", robust=36, memory=37, beyond=1)
+    text = run_script(
+        "session_table.py", f"alpha={a}", f"beta={b / 'ablation.json'}", "--in-sample", "alpha",
+        "--json", str(tmp_path / "rows.json"), capsys=capsys, monkeypatch=monkeypatch,
+    )  # fmt: skip
+    lines = text.splitlines()
+    assert lines[0].startswith("| world | paper | robust | memory | bound")
+    assert lines[2].startswith("| alpha (in-sample) | 20 | 34 | 30 | 38 / 40 | 89.5 % / 90.0 % |")
+    assert "94.7 % (+1) / -" in lines[3]  # memory: 36 savable of 38, one beyond
+    assert "3 / 5; p = 0.4, -5.0 (-15.0 to +5.0) pts" in lines[3] and lines[3].endswith("| 3 / 1 |")
+    rows = json.loads((tmp_path / "rows.json").read_text())
+    assert [r["first_segment"] for r in rows] == [{"candidate": 8, "robust": 8}] * 2
+    for bad, message in (
+        (["nolabel"], "expected LABEL=PATH"),
+        ([f"x={tmp_path / 'none'}"], "does not exist"),
+        ([f"alpha={a}", "--in-sample", "gamma"], "--in-sample names no run: gamma"),
+    ):
+        monkeypatch.setattr(sys, "argv", ["session_table.py", *bad])
+        with pytest.raises(SystemExit, match=message):
+            runpy.run_path(str(SCRIPTS / "session_table.py"), run_name="__main__")
+
+
+def test_the_memory_yardstick_moves_the_edge_by_the_fruits_true_sphere(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import dataclasses
+    from types import SimpleNamespace
+
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from oracle_memory import SphereFeedforward
+
+    from edgecut.config import Scenario
+    from edgecut.robot import Pose
+    from edgecut.sim.fruit import FruitSampler
+
+    nominal_fruit = FruitSampler.from_scenario(Scenario.default()).nominal()
+    knife = SimpleNamespace(edge_mid_in_tool=np.zeros(3))
+    edge = nominal_fruit.center + np.array([0.0, 0.0, -0.045])
+    pose = Pose.from_array([*edge, 1.0, 0.0, 0.0, 0.0]).as_array()
+
+    def shift(fruit: Any) -> float:
+        env = SimpleNamespace(fruit=fruit, nominal_fruit=nominal_fruit, knife=knife)
+        return SphereFeedforward(None, env, 1.0).shift(pose)
+
+    assert shift(nominal_fruit) == pytest.approx(0.0, abs=1e-15)
+    smaller = dataclasses.replace(nominal_fruit, radius=nominal_fruit.radius - 0.003)
+    assert shift(smaller) == pytest.approx(0.003)  # the peel 3 mm nearer: move 3 mm in
+    lower = dataclasses.replace(nominal_fruit, center=nominal_fruit.center - [0.0, 0.0, 0.002])
+    assert shift(lower) == pytest.approx(-0.002)  # the fruit 2 mm lower under this edge
+    for bad, message in (
+        (["--config", "x.toml", "--run", str(tmp_path), "--alpha", "a"], "comma-separated"),
+        (["--config", "x.toml", "--run", str(tmp_path), "--alpha", "3"], r"in \[0, 2\]"),
+        (["--config", "x.toml", "--run", str(tmp_path)], "no ablation.json"),
+    ):
+        monkeypatch.setattr(sys, "argv", ["oracle_memory.py", *bad])
+        with pytest.raises(SystemExit, match=message):
+            runpy.run_path(str(SCRIPTS / "oracle_memory.py"), run_name="__main__")
