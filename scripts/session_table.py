@@ -85,7 +85,7 @@ def row(label: str, table: dict[str, Any], candidate: str, in_sample: bool) -> d
 
 def markdown(rows: list[dict[str, Any]], candidate: str) -> str:
     """The table."""
-    names = list(rows[0]["success"]) if rows else []
+    names = list(dict.fromkeys(n for r in rows for n in r["success"]))  # every run's, in order
     head = [
         "world", *names, "bound", "`robust` of the bound (all / 2-K)",
         f"`{candidate}` of the bound (all / 2-K)", "first segments: candidate / `robust`",
@@ -104,7 +104,7 @@ def markdown(rows: list[dict[str, Any]], candidate: str) -> str:
         first = r.get("first_segment") or {}
         cells = [
             r["world"],
-            *(str(r["success"][n]) for n in names),
+            *(str(r["success"].get(n, "-")) for n in names),
             f"{r['bound']} / {r['segments']}",
             f"{r['share'].get('robust', '-')} / {r['later_share'].get('robust', '-')}",
             f"{r['share'].get(candidate, '-')} / {r['later_share'].get(candidate, '-')}",

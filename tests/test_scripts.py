@@ -471,3 +471,31 @@ def test_the_memory_yardstick_moves_the_edge_by_the_fruits_true_sphere(
         monkeypatch.setattr(sys, "argv", ["oracle_memory.py", *bad])
         with pytest.raises(SystemExit, match=message):
             runpy.run_path(str(SCRIPTS / "oracle_memory.py"), run_name="__main__")
+
+
+def test_the_setpoint_yardstick_scores_choices_made_on_earlier_segments(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from setpoint_memory import choose
+
+    # Two set points, two fruits of three segments. Fruit 0: the second set point wins
+    # every segment; fruit 1: both fail its first segment, the first wins the rest.
+    ok = np.array(
+        [
+            [[0, 0, 0], [0, 1, 1]],  # robust at its own set point (the tie-break)
+            [[1, 1, 1], [0, 0, 0]],
+        ]
+    )
+    scores = choose(ok)
+    assert scores["robust"] == 2 and scores["segments"] == 4
+    # Fruit 0 picks the second from segment 1 on (2); fruit 1 ties and keeps robust (2).
+    assert scores["chosen_on_earlier_segments"] == 4
+    assert scores["chosen_on_first_segment"] == 4
+    assert scores["best_per_fruit_after_the_fact"] == 4
+    # A choice fixed per fruit never beats the best one fixed after the fact.
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        s = choose(rng.integers(0, 2, (3, 5, 4)))
+        assert s["chosen_on_first_segment"] <= s["best_per_fruit_after_the_fact"]
+        assert s["robust"] <= s["best_per_fruit_after_the_fact"]
