@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from collections import Counter
 from pathlib import Path
 from typing import Any
@@ -166,15 +165,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--no-check", action="store_true", help="Skip the alpha = 0 check.")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-    try:
-        alphas = [float(a) for a in args.alpha.split(",") if a]
-    except ValueError:
-        raise SystemExit(f"--alpha: expected comma-separated numbers; got {args.alpha!r}") from None
-    if not alphas or not all(math.isfinite(a) and 0.0 <= a <= 2.0 for a in alphas):
-        raise SystemExit(f"--alpha: expected numbers in [0, 2]; got {args.alpha!r}")
-    for name in ("ablation.json", "protocol/classifier.json", "store/robust"):
-        if not (args.run / name).exists():
-            raise SystemExit(f"--run {args.run}: no {name}; expected an edgecut ablation run")
+    from _yardstick import floats, require_run
+
+    alphas = floats(args.alpha, "--alpha", 0.0, 2.0)
+    require_run(args.run)
     result = run(args.config, args.run, alphas, args.fruits, not args.no_check)
     if args.json is not None:
         args.json.write_text(json.dumps(result, indent=1))

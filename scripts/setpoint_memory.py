@@ -81,15 +81,10 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)
-    try:
-        setpoints = [float(v) for v in args.setpoints.split(",") if v]
-    except ValueError:
-        raise SystemExit(f"--setpoints: expected numbers; got {args.setpoints!r}") from None
-    if not setpoints or not all(0.0 < v < 1.0 for v in setpoints):
-        raise SystemExit(f"--setpoints: expected beliefs in (0, 1); got {args.setpoints!r}")
-    for name in ("ablation.json", "protocol/classifier.json", "store/robust"):
-        if not (args.run / name).exists():
-            raise SystemExit(f"--run {args.run}: no {name}; expected an edgecut ablation run")
+    from _yardstick import floats, require_run
+
+    setpoints = floats(args.setpoints, "--setpoints", 0.01, 0.99)
+    require_run(args.run)
 
     from edgecut.campaign import TrialSpec, run_campaign
     from edgecut.config import load_scenario, with_segments_per_fruit

@@ -465,7 +465,7 @@ def test_the_memory_yardstick_moves_the_edge_by_the_fruits_true_sphere(
     assert shift(lower) == pytest.approx(-0.002)  # the fruit 2 mm lower under this edge
     for bad, message in (
         (["--config", "x.toml", "--run", str(tmp_path), "--alpha", "a"], "comma-separated"),
-        (["--config", "x.toml", "--run", str(tmp_path), "--alpha", "3"], r"in \[0, 2\]"),
+        (["--config", "x.toml", "--run", str(tmp_path), "--alpha", "3"], r"in \[0.0, 2.0\]"),
         (["--config", "x.toml", "--run", str(tmp_path)], "no ablation.json"),
     ):
         monkeypatch.setattr(sys, "argv", ["oracle_memory.py", *bad])
