@@ -493,9 +493,38 @@ def test_the_setpoint_yardstick_scores_choices_made_on_earlier_segments(
     assert scores["chosen_on_earlier_segments"] == 4
     assert scores["chosen_on_first_segment"] == 4
     assert scores["best_per_fruit_after_the_fact"] == 4
+    for bad, message in (
+        (["--setpoints", "x"], "comma-separated"),
+        (["--setpoints", "0"], r"in \[0.01, 0.99\]"),
+        ([], "no ablation.json"),
+    ):
+        argv = ["--config", "x.toml", "--run", "/nonexistent", "--out", "/tmp/x", *bad]
+        monkeypatch.setattr(sys, "argv", ["setpoint_memory.py", *argv])
+        with pytest.raises(SystemExit, match=message):
+            runpy.run_path(str(SCRIPTS / "setpoint_memory.py"), run_name="__main__")
     # A choice fixed per fruit never beats the best one fixed after the fact.
     rng = np.random.default_rng(0)
     for _ in range(20):
         s = choose(rng.integers(0, 2, (3, 5, 4)))
         assert s["chosen_on_first_segment"] <= s["best_per_fruit_after_the_fact"]
         assert s["robust"] <= s["best_per_fruit_after_the_fact"]
+
+
+def test_the_yardsticks_shared_checks_name_the_option(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    assert (SCRIPTS / "_yardstick.py").is_file()
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from _yardstick import floats, require_run
+
+    assert floats("0.5,1", "--alpha", 0.0, 2.0) == [0.5, 1.0]
+    with pytest.raises(SystemExit, match="--alpha: expected comma-separated numbers"):
+        floats("half", "--alpha", 0.0, 2.0)
+    with pytest.raises(SystemExit, match=r"--setpoints: expected numbers in \[0.01, 0.99\]"):
+        floats("1.5", "--setpoints", 0.01, 0.99)
+    with pytest.raises(SystemExit, match="no ablation.json; expected an edgecut ablation run"):
+        require_run(tmp_path)
+    for name in ("ablation.json", "protocol/classifier.json", "store/robust"):
+        (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / name).write_text("{}")
+    require_run(tmp_path)
