@@ -86,8 +86,9 @@ def run(
     from edgecut.campaign import TrialSpec
     from edgecut.clustered import clustered_paired
     from edgecut.config import load_scenario, with_segments_per_fruit
-    from edgecut.control import controller_spec, make_controller, scenario_radial
+    from edgecut.control import controller_spec
     from edgecut.dmp import CartesianDMP
+    from edgecut.protocol.ablation import controller_factory
     from edgecut.protocol.paper import stage_seed
     from edgecut.seeding import trial_session
     from edgecut.sim import CuttingEnv
@@ -107,14 +108,11 @@ def run(
         for r in TrialStore(run_dir / "store" / "robust").records()
     }
     classifier = json.loads((run_dir / "protocol" / "classifier.json").read_text())
-    spec = TrialSpec(sc, TrialSpec.from_scenario(sc).dmp_dict, None, seed=0)
+    dmp_dict = TrialSpec.from_scenario(sc).dmp_dict
     env = CuttingEnv(sc)
-    dmp = CartesianDMP.from_dict(spec.dmp_dict)
-    inner = make_controller(
-        "robust", classifier, (-scenario_radial(sc)).tolist(),
-        control_dt=sc.physics.control_dt, center=list(sc.fruit.center),
-    )  # fmt: skip
-    campaign = TrialSpec(sc, spec.dmp_dict, None, seed=stage_seed(int(table["seed"]), "paired"))
+    dmp = CartesianDMP.from_dict(dmp_dict)
+    inner = controller_factory("robust", classifier, sc)()
+    campaign = TrialSpec(sc, dmp_dict, None, seed=stage_seed(int(table["seed"]), "paired"))
     base = np.array([stored[(i // k, i % k)] == "success" for i in range(n * k)], dtype=float)
     clusters = np.arange(n * k) // k
     out: dict[str, Any] = {"config": str(config), "run": str(run_dir), "fruits": n, "rows": {}}

@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
-import functools
 import json
 from pathlib import Path
 from typing import Any
@@ -88,7 +87,8 @@ def main(argv: list[str] | None = None) -> None:
 
     from edgecut.campaign import TrialSpec, run_campaign
     from edgecut.config import load_scenario, with_segments_per_fruit
-    from edgecut.control import controller_spec, make_controller, scenario_radial
+    from edgecut.control import controller_spec
+    from edgecut.protocol.ablation import controller_factory
     from edgecut.protocol.paper import stage_seed
     from edgecut.store.trials import TrialStore
 
@@ -104,10 +104,7 @@ def main(argv: list[str] | None = None) -> None:
     names = [f"robust (set point {robust.setpoint})"]
     for v in setpoints:
         spec = dataclasses.replace(robust, name=f"robust-sp{v:g}", setpoint=v)
-        factory = functools.partial(
-            make_controller, spec, classifier, (-scenario_radial(sc)).tolist(),
-            control_dt=sc.physics.control_dt, center=list(sc.fruit.center),
-        )  # fmt: skip
+        factory = controller_factory(spec, classifier, sc)
         trial = TrialSpec(
             sc, dmp, factory, mode=robust.mode, seed=stage_seed(int(table["seed"]), "paired"),
             controller_name=spec.name,

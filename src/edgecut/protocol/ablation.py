@@ -26,7 +26,13 @@ from typing import Any
 
 from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import Scenario
-from edgecut.control import CONTROLLERS, controller_spec, make_controller, scenario_radial
+from edgecut.control import (
+    CONTROLLERS,
+    ControllerSpec,
+    controller_spec,
+    make_controller,
+    scenario_radial,
+)
 from edgecut.exceptions import InvalidValueError
 from edgecut.medium import paper_protocol
 from edgecut.protocol.bound import later_shares, shares
@@ -45,7 +51,7 @@ from edgecut.protocol.summary import (
 )
 from edgecut.trial import TrialRecord
 
-__all__ = ["RESIDUAL", "AblationResult", "ablation_markdown", "run_ablation"]
+__all__ = ["RESIDUAL", "AblationResult", "ablation_markdown", "controller_factory", "run_ablation"]
 
 RESIDUAL = "servo+residual"
 """The row of the servo on the residual feature map's classifier (``residual=True``)."""
@@ -209,7 +215,15 @@ def _names(controllers: Sequence[str] | None) -> list[str]:
     return names
 
 
-def _factory(name: str, classifier: dict[str, Any], scenario: Scenario) -> Any:
+def controller_factory(
+    name: str | ControllerSpec, classifier: dict[str, Any], scenario: Scenario
+) -> Any:
+    """A picklable factory of controller ``name`` (or a spec outside the registry).
+
+    :func:`~edgecut.control.make_controller` with ``scenario``'s direction toward the
+    centre, its control period and its fruit's centre, as every row of the ablation builds
+    its controller.
+    """
     return functools.partial(
         make_controller,
         name,
@@ -316,7 +330,7 @@ def run_ablation(
         spec = TrialSpec(
             scenario,
             dmp,
-            _factory(name, model, scenario),
+            controller_factory(name, model, scenario),
             mode=controller_spec(name).mode,
             seed=p_seed,
             controller_name=row,
