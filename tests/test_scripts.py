@@ -528,3 +528,68 @@ def test_the_yardsticks_shared_checks_name_the_option(
         (tmp_path / name).parent.mkdir(parents=True, exist_ok=True)
         (tmp_path / name).write_text("{}")
     require_run(tmp_path)
+
+
+def test_the_wall_yardstick_finds_the_offset_that_keeps_the_edge_off_the_peel(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from wall_oracle import WallFloor, edge_depth_at, nominal_path, wall_offset
+
+    from edgecut.campaign import TrialSpec
+    from edgecut.config import load_scenario
+    from edgecut.robot import Pose
+    from edgecut.sim import CuttingEnv
+
+    sc = load_scenario(ROOT / "configs/paper.toml")
+    env = CuttingEnv(sc)
+    poses, ticks = nominal_path(env, TrialSpec.from_scenario(sc).dmp_dict, 3)
+    assert len(ticks) == 24 and ticks[-1] == len(poses) - 1
+    for j in (50, 150, 350):
+        n = Pose.from_array(poses[j]).matrix[:, 1]
+        near, far = wall_offset(env, poses[j], 0.001, 0.01), wall_offset(env, poses[j], 0.002, 0.01)
+        assert -0.01 < near < 0.01
+        assert edge_depth_at(env, poses[j], near * n) == pytest.approx(-0.001, abs=1e-5)
+        assert far == pytest.approx(near + 0.001, abs=2e-4)  # the wall is about a plane here
+    # An edge pushed out through the rind is past the peel, never "clear".
+    assert edge_depth_at(env, poses[50], -0.05 * Pose.from_array(poses[50]).matrix[:, 1]) > 0
+    floor = WallFloor(None, look=6)
+    floor.profile, floor.ticks = np.arange(10.0), [0, 9, 30]
+    assert floor.floor(0) == 2.0 and floor.floor(1) == 5.0  # ticks 0..6 and 9..15, every 3rd
+    assert floor.floor(2) == 9.0 and floor.floor(3) == -np.inf  # past the profile's end
+    for bad, message in (
+        (["--margin", "x"], "comma-separated"),
+        (["--margin", "0.5"], r"in \[0.0, 0.01\]"),
+        (["--source", "both"], "expected this, earlier"),
+        ([], "no ablation.json"),
+    ):
+        argv = ["--config", "x.toml", "--run", str(tmp_path), *bad]
+        monkeypatch.setattr(sys, "argv", ["wall_oracle.py", *argv])
+        with pytest.raises(SystemExit, match=message):
+            runpy.run_path(str(SCRIPTS / "wall_oracle.py"), run_name="__main__")
+
+
+def test_the_probe_check_recovers_the_touch_model_it_fits(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from flat_probe import fit
+
+    rng = np.random.default_rng(0)
+    d = rng.uniform(-0.008, 0.001, 400)
+    rise = 0.9 + 1700.0 * np.clip(d + 0.004, 0.0, 0.004)
+    r = fit(np.column_stack([d, rise]), 0.004)
+    assert r["stiffness"] == pytest.approx(1700.0) and r["free_force"] == pytest.approx(0.9)
+    assert r["fitted"]["error_sd"] < 1e-9 and r["default"]["error_sd"] > 0.0
+    with pytest.raises(SystemExit, match="inside the window"):
+        fit(np.array([[-0.01, 0.0], [0.002, 9.0]]), 0.004)
+    for bad, message in (
+        (["--decisions", "x"], "comma-separated"),
+        (["--decisions", "23"], r"in \[0, 22\]"),
+        (["--depth", "0.02"], "--depth"),
+        ([], "no ablation.json"),
+    ):
+        argv = ["--config", "x.toml", "--run", str(tmp_path), *bad]
+        monkeypatch.setattr(sys, "argv", ["flat_probe.py", *argv])
+        with pytest.raises(SystemExit, match=message):
+            runpy.run_path(str(SCRIPTS / "flat_probe.py"), run_name="__main__")

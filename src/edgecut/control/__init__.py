@@ -5,6 +5,8 @@
   its safety limits and the contact-aware belief;
 - :mod:`~edgecut.control.pi`: :class:`PIGains`, the asymmetric PI law on the belief;
 - :mod:`~edgecut.control.recovery`: :class:`PathRecovery`, backing the path off when caught;
+- :mod:`~edgecut.control.memory`, :mod:`~edgecut.control.probe`: a fruit's segments
+  remembered (``memory``), deliberate touches of the flat (``probe``);
 - :mod:`~edgecut.control.force`: the external force on the tool from the efforts;
 - :mod:`~edgecut.control.observation`: the observation ``edgecut/Scoop-v0`` and a policy see;
 - :mod:`~edgecut.control.policy`: :class:`LinearPolicy`, a learned policy and its file;

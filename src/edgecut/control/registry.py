@@ -22,6 +22,7 @@ from edgecut.control.force import jacobian_force_estimate
 from edgecut.control.learned import PolicyController
 from edgecut.control.memory import FruitMemory
 from edgecut.control.policy import shipped_policy
+from edgecut.control.probe import FlatProbe
 from edgecut.control.recovery import PathRecovery
 from edgecut.control.schedules import (
     GainSchedule,
@@ -84,7 +85,14 @@ def make_controller(
     arm: ArmModel | None = None,
     center: Sequence[float] | None = None,
     tool_point: Sequence[float] | None = None,
-) -> UncertaintyFeedback | PathRecovery | FruitMemory | ContactEstimator | PolicyController:
+) -> (
+    UncertaintyFeedback
+    | PathRecovery
+    | FruitMemory
+    | FlatProbe
+    | ContactEstimator
+    | PolicyController
+):
     """Build the controller called ``name`` (see :data:`CONTROLLERS`).
 
     A module-level factory (picklable through :func:`functools.partial`) so every worker
@@ -186,6 +194,9 @@ def make_controller(
         return PathRecovery(ctl, trigger=min(setpoint + 0.35, 0.95), trigger_time=0.2, bias=0.001)
     if spec.memory is not None:
         return FruitMemory(ctl, spec.memory, name=spec.name)
+    if spec.probe is not None:
+        force = jacobian_force_estimate(arm if arm is not None else _pr2_arm())
+        return FlatProbe(ctl, force, spec.probe, name=spec.name)
     return ctl
 
 

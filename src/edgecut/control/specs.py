@@ -15,12 +15,13 @@ from typing import TYPE_CHECKING, Literal
 from edgecut.control.contact_estimator import EstimatorGains
 from edgecut.control.memory import MemoryGains
 from edgecut.control.pi import PIGains
+from edgecut.control.probe import ProbeGains
 from edgecut.exceptions import UnknownNameError
 
 if TYPE_CHECKING:
     from edgecut.trial import Mode
 
-__all__ = ["CONTROLLERS", "MEMORY", "ROBUST", "ControllerSpec", "controller_spec"]
+__all__ = ["CONTROLLERS", "MEMORY", "PROBE", "ROBUST", "ControllerSpec", "controller_spec"]
 
 
 @dataclass(frozen=True)
@@ -56,6 +57,8 @@ class ControllerSpec:
         memory: The settings of a memory across the segments of a fruit
             (:class:`~edgecut.control.memory.FruitMemory` around the law); ``None`` for
             none.
+        probe: The settings of deliberate touches of the flat
+            (:class:`~edgecut.control.probe.FlatProbe` around the law); ``None`` for none.
         policy: ``law="policy"``'s policy file: a file name in ``edgecut/control/policies/``
             (the shipped ones, :func:`shipped_policy`) or a path.
     """
@@ -74,6 +77,7 @@ class ControllerSpec:
     memory: MemoryGains | None = None
     estimator: EstimatorGains | None = None
     policy: str | None = None
+    probe: ProbeGains | None = None
 
 
 ROBUST = ControllerSpec(
@@ -142,6 +146,15 @@ MEMORY = dataclasses.replace(
     memory=MemoryGains(),
 )
 """The controller with memory: ``robust`` within a segment, a fruit's belief between them."""
+
+PROBE = dataclasses.replace(
+    ROBUST,
+    name="probe",
+    description="robust with a deliberate sideways touch of the flat mid-path, the wall it "
+    "finds a floor for the rest of the segment and for the fruit's later ones (docs/control.md)",
+    probe=ProbeGains(),
+)
+"""``robust`` with a deliberate probe (:class:`~edgecut.control.probe.FlatProbe`)."""
 
 CONTROLLERS: dict[str, ControllerSpec] = {
     c.name: c
@@ -237,6 +250,7 @@ CONTROLLERS: dict[str, ControllerSpec] = {
         ),
         ROBUST,
         MEMORY,
+        PROBE,
         ControllerSpec(
             "roboninja",
             "a RoboNinja-style peer: the boundary estimated from contact events (force along "
