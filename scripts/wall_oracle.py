@@ -18,7 +18,13 @@ Two sources of the wall:
 * ``this``: the segment's own (a probe that measured this segment everywhere, exactly);
 * ``earlier``: the mean of the true walls of the fruit's earlier segments, tick by tick
   (a memory of perfect probes on the segments already cut; a fruit's first segment is
-  ``robust``'s).
+  ``robust``'s);
+* ``nominal``: the wall of the scenario's **nominal** fruit (its sphere, at its centre and
+  mean radius, no irregularity) along this segment's nominal path: what any controller
+  knows before it touches anything, no ground truth; a floor a real controller may use;
+* ``anchored``: the nominal wall's shape moved onto the segment's true wall at decisions
+  6 and 12, from each on (:func:`anchored`): perfect touches there, extrapolated along the
+  path with the nominal fruit's geometry.
 
 It reads ground truth (the simulator's fruit): a yardstick, not a controller. Its own check
 comes first: with the floor off it must give, segment by segment, the outcomes the run
@@ -49,29 +55,33 @@ TICK_STRIDE = 3
 the largest over them)."""
 
 
-def edge_depth_at(env: Any, pose: np.ndarray, shift: np.ndarray) -> float:
+def edge_depth_at(env: Any, pose: np.ndarray, shift: np.ndarray, fruit: Any = None) -> float:
     """Signed depth (m) of the edge sample nearest the peel, the edge moved by ``shift``.
 
     Positive in the peel, negative in the pulp; samples in the air count for nothing, and an
     edge wholly in the air (moved out through the rind) is ``+inf``, past the peel. The
-    tissue law's samples, on the fruit's undeformed geometry.
+    tissue law's samples, on the fruit's undeformed geometry (``fruit``, default the
+    segment's own, ``env.fruit``).
     """
     from edgecut.robot import Pose
     from edgecut.sim.fruit import AIR
 
+    fruit = env.fruit if fruit is None else fruit
     p = Pose.from_array(pose)
     rot = p.matrix
     mid = p.position + rot @ env.knife.edge_mid_in_tool + shift
     k = int(env.tissue.n_samples)
     spread = np.linspace(-0.5, 0.5, k) if k > 1 else np.zeros(1)
-    length = min(env.fruit.edge_length(mid), float(env.tissue.blade_length))
-    medium, depth = env.fruit.locate(mid + spread[:, None] * length * rot[:, 0])
+    length = min(fruit.edge_length(mid), float(env.tissue.blade_length))
+    medium, depth = fruit.locate(mid + spread[:, None] * length * rot[:, 0])
     if np.all(medium == AIR):
         return math.inf
     return float(np.where(medium == AIR, -np.inf, depth).max())
 
 
-def wall_offset(env: Any, pose: np.ndarray, margin: float, gain: float) -> float:
+def wall_offset(
+    env: Any, pose: np.ndarray, margin: float, gain: float, fruit: Any = None
+) -> float:
     """The offset (m) along ``pose``'s side normal at which the edge is ``margin`` off the peel.
 
     The side normal (the tool's y axis) points toward the fruit's centre here, so the depth
@@ -81,13 +91,13 @@ def wall_offset(env: Any, pose: np.ndarray, margin: float, gain: float) -> float
 
     n = Pose.from_array(pose).matrix[:, 1]
     lo, hi = -gain, gain
-    if edge_depth_at(env, pose, hi * n) > -margin:
+    if edge_depth_at(env, pose, hi * n, fruit) > -margin:
         return hi
-    if edge_depth_at(env, pose, lo * n) <= -margin:
+    if edge_depth_at(env, pose, lo * n, fruit) <= -margin:
         return lo
     for _ in range(20):  # 20 mm / 2^20: far below a micrometre
         mid = 0.5 * (lo + hi)
-        if edge_depth_at(env, pose, mid * n) > -margin:
+        if edge_depth_at(env, pose, mid * n, fruit) > -margin:
             lo = mid
         else:
             hi = mid
@@ -110,6 +120,24 @@ def nominal_path(
                        (dmp.step(env.control_dt) for _ in range(n_path))]  # fmt: skip
     ticks = [min(n_path, int(round((i + 1) * n_path / N_SNAPSHOTS))) for i in range(N_SNAPSHOTS)]
     return np.array(poses), ticks
+
+
+ANCHORS = (6, 12)
+"""The decisions at which ``anchored`` reads the true wall (a perfect touch there)."""
+
+
+def anchored(nominal: np.ndarray, true: np.ndarray, anchor_ticks: list[int]) -> np.ndarray:
+    """The nominal wall's shape, moved to the true wall at each anchor from that anchor on.
+
+    ``nominal`` and ``true`` at every ``TICK_STRIDE``-th tick; before the first anchor the
+    result is ``-inf`` (no floor).
+    """
+    out = np.full(len(nominal), -np.inf)
+    for i, tick in enumerate(anchor_ticks):
+        a = min(tick // TICK_STRIDE, len(nominal) - 1)
+        end = len(nominal) if i + 1 == len(anchor_ticks) else anchor_ticks[i + 1] // TICK_STRIDE
+        out[a:end] = nominal[a:end] + (true[a] - nominal[a])
+    return out
 
 
 class WallFloor:
@@ -188,12 +216,19 @@ def run_fruits(
             seed, segment = trial_session(campaign.campaign_seed, k, fruit * k + segment_index)
             poses, ticks = nominal_path(env, dmp_dict, seed, segment)
             own = None
-            if source != "none":
+            if source in ("this", "earlier", "anchored"):
                 own = np.array(
                     [wall_offset(env, poses[j], margin, gain) for j in
                      range(0, len(poses), TICK_STRIDE)]
                 )  # fmt: skip
-            if source == "this":
+            if source in ("nominal", "anchored"):
+                ctl.profile = np.array(
+                    [wall_offset(env, poses[j], margin, gain, env.nominal_fruit) for j in
+                     range(0, len(poses), TICK_STRIDE)]
+                )  # fmt: skip
+                if source == "anchored" and own is not None:
+                    ctl.profile = anchored(ctl.profile, own, [ticks[a] for a in ANCHORS])
+            elif source == "this":
                 ctl.profile = own
             elif source == "earlier":
                 ctl.profile = None if not walls else np.mean(walls, axis=0)
@@ -207,7 +242,7 @@ def run_fruits(
                 segment=segment,
             )  # fmt: skip
             outcomes.append(rec.outcome)
-            if own is not None:
+            if own is not None and source == "earlier":
                 walls.append(own)
     return outcomes
 
@@ -299,7 +334,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--config", type=Path, required=True, help="The run's scenario file.")
     ap.add_argument("--run", type=Path, required=True, help="The ablation run's folder.")
     ap.add_argument("--margin", default="0.001,0.002", help="Comma-separated margins (m).")
-    ap.add_argument("--source", default="this,earlier", help="this, earlier or both.")
+    ap.add_argument("--source", default="this,earlier", help="this, earlier, nominal.")
     ap.add_argument("--look", type=int, default=42, help="Ticks a decision must hold for.")
     ap.add_argument("--fruits", type=int, default=None, help="Only the first N fruits.")
     ap.add_argument("--workers", type=int, default=1)
@@ -310,8 +345,8 @@ def main(argv: list[str] | None = None) -> None:
 
     margins = floats(args.margin, "--margin", 0.0, 0.01)
     sources = [s for s in args.source.split(",") if s]
-    if not sources or any(s not in ("this", "earlier") for s in sources):
-        raise SystemExit(f"--source: expected this, earlier or both; got {args.source!r}")
+    if not sources or any(s not in ("this", "earlier", "nominal", "anchored") for s in sources):
+        raise SystemExit(f"--source: expected this, earlier, nominal; got {args.source!r}")
     if args.workers < 1 or args.look < 0:
         raise SystemExit(f"--workers must be >= 1 and --look >= 0; got {args.workers}, {args.look}")
     require_run(args.run)

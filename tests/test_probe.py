@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import numpy as np
@@ -71,8 +72,11 @@ def test_the_reading_inverts_the_touch_model_within_its_window(
     assert math.isnan(wall_distance(math.nan, g))
 
 
-def test_a_touch_pushes_toward_the_peel_and_its_wall_floors_the_rest() -> None:
-    g = ProbeGains(decisions=(5,), depth=0.004, stiffness=2000.0, free_force=0.0, margin=0.001)
+def test_a_touch_pushes_toward_the_peel_and_its_wall_floors_what_follows() -> None:
+    g = ProbeGains(
+        decisions=(5,), depth=0.004, stiffness=2000.0, free_force=0.0, margin=0.001, hold=20,
+        blind=False,
+    )  # fmt: skip
     # The wall 1 mm beyond the offset held at decision 5: the push winds the servo 3 mm
     # against it, 6 N at the reading (decision 6).
     ctl = FlatProbe(law(), wall_force({6: 6.0}), g)
@@ -87,6 +91,12 @@ def test_a_touch_pushes_toward_the_peel_and_its_wall_floors_the_rest() -> None:
         assert float(out[i] @ D) >= held - 0.001 + 0.001 - 1e-12  # the wall plus the margin
     (touch,) = [e for e in ctl.events if e["what"] == "probe"]
     assert touch["decision"] == 5 and touch["distance"] == pytest.approx(-0.001)
+    # Held for two decisions and blind: the reading holds the last offset, and the floor
+    # is gone after decision 7.
+    short = FlatProbe(law(), wall_force({6: 6.0}), dataclasses.replace(g, hold=2, blind=True))
+    out = drive(short, 22)
+    assert np.allclose(out[6], out[4], rtol=0.0, atol=1e-12)  # the reading: the offset before
+    assert short.floor(7) == pytest.approx(held) and short.floor(8) == -np.inf
 
 
 def test_a_push_that_meets_nothing_leaves_the_law_free() -> None:
@@ -108,7 +118,9 @@ def test_a_bad_force_skips_the_reading_and_never_reaches_a_command() -> None:
 
 
 def test_a_fruits_walls_floor_its_next_segment_before_the_touch_and_resume() -> None:
-    g = ProbeGains(decisions=(8,), depth=0.004, stiffness=2000.0, free_force=0.0, margin=0.002)
+    g = ProbeGains(
+        decisions=(8,), depth=0.004, stiffness=2000.0, free_force=0.0, margin=0.002, hold=20
+    )
     ctl = FlatProbe(law(), wall_force({9: 8.0}), g)  # at the wall: distance 0
     ctl.begin_fruit()
     first = drive(ctl, 24)
@@ -130,7 +142,8 @@ def test_a_fruits_walls_floor_its_next_segment_before_the_touch_and_resume() -> 
 def test_probe_gains_refuse_bad_values_and_the_probe_is_registered() -> None:
     for kwargs in (
         {"decisions": ()}, {"decisions": (23,)}, {"decisions": (True,)}, {"depth": 0.0},
-        {"stiffness": -1.0}, {"margin": -0.001}, {"remember": 1},
+        {"stiffness": -1.0}, {"margin": -0.001}, {"remember": 1}, {"hold": -1},
+        {"blind": "yes"},
     ):  # fmt: skip
         with pytest.raises(InvalidValueError):
             ProbeGains(**kwargs)

@@ -560,7 +560,7 @@ def test_the_wall_yardstick_finds_the_offset_that_keeps_the_edge_off_the_peel(
     for bad, message in (
         (["--margin", "x"], "comma-separated"),
         (["--margin", "0.5"], r"in \[0.0, 0.01\]"),
-        (["--source", "both"], "expected this, earlier"),
+        (["--source", "both"], "expected this, earlier, nominal"),
         ([], "no ablation.json"),
     ):
         argv = ["--config", "x.toml", "--run", str(tmp_path), *bad]

@@ -24,8 +24,7 @@ true distance; the estimate's error 0.60 mm sd, 0.31 mm median absolute). :math:
 arm's servo stiffness along :math:`d` over one decision, a property of the arm and its
 controller, not of the fruit: a real arm's is measured by pushing the flat on a rigid block.
 
-The wall found is used as a **floor**: from the decision after the touch to the segment's
-end, the law's offset along :math:`d` is kept at least the wall's plus ``margin`` (the law's
+The wall found is used as a **floor**: over the ``hold`` decisions after the touch, the law's offset along :math:`d` is kept at least the wall's plus ``margin`` (the law's
 integrator too, :meth:`~edgecut.control.UncertaintyFeedback.clamp_state`), never above what
 the law itself may take there (:func:`offset_limit`: its gain, and its end-of-path cap).
 With ``remember`` the walls of a fruit's earlier segments floor the later segments before
@@ -69,6 +68,12 @@ class ProbeGains:
             their own touch.
         floor: Use the walls found as floors at all; ``False`` only touches and reads
             (the probe's calibration, ``scripts/flat_probe.py``).
+        blind: At the reading (the decision after a touch) hold the last offset, floored,
+            and keep the snapshot from the law: the wall's push on the flat would read as
+            a blade in the peel to the contact-aware belief.
+        hold: The decisions after a touch over which its wall floors the law (the wall's
+            offset from the nominal path changes by millimetres along the path: a floor
+            held to the segment's end tears it).
     """
 
     decisions: tuple[int, ...] = (10,)
@@ -78,6 +83,8 @@ class ProbeGains:
     margin: float = 0.001
     remember: bool = True
     floor: bool = True
+    blind: bool = True
+    hold: int = 3
 
     def __post_init__(self) -> None:
         decisions = tuple(self.decisions)
@@ -94,7 +101,9 @@ class ProbeGains:
         for name in ("free_force", "margin"):
             value = check_positive(getattr(self, name), name, allow_zero=True)
             object.__setattr__(self, name, value)
-        for name in ("remember", "floor"):
+        if isinstance(self.hold, bool) or not isinstance(self.hold, int) or self.hold < 0:
+            raise InvalidValueError(f"hold must be an int >= 0; got {self.hold!r}")
+        for name in ("remember", "floor", "blind"):
             if not isinstance(getattr(self, name), bool):
                 value = getattr(self, name)
                 raise InvalidValueError(f"{name} must be true or false; got {value!r}")
@@ -174,19 +183,21 @@ class FlatProbe:
         self._last: np.ndarray | None = None
         self._last_p = math.nan
         self._pending: tuple[int, np.ndarray, float, float] | None = None
-        self._floor = -math.inf
 
     def floor(self, time_index: int) -> float:
         """The offset (m) along the normal below which this decision's offset is not taken."""
         if not self.gains.floor:
             return -math.inf
-        floor = self._floor
-        if self.gains.remember:
-            for j in self.gains.decisions:
-                if time_index < j - 1 or j in self.walls:
-                    continue  # not yet in time to ramp in before the touch, or measured here
-                if self.earlier.get(j):
-                    floor = max(floor, float(np.mean(self.earlier[j])) + self.gains.margin)
+        g = self.gains
+        floor = -math.inf
+        for j in g.decisions:
+            if time_index > j + g.hold:
+                continue  # the wall found at j says nothing this far along the path
+            if j in self.walls:
+                floor = max(floor, self.walls[j] + g.margin)
+            elif g.remember and time_index >= j - 1 and self.earlier.get(j):
+                # in time to ramp in before the touch: the fruit's earlier walls there
+                floor = max(floor, float(np.mean(self.earlier[j])) + g.margin)
         return floor
 
     def correct(
@@ -209,7 +220,8 @@ class FlatProbe:
             )  # fmt: skip
             if math.isfinite(distance):
                 self.walls[j] = s0 + distance
-                self._floor = max(self._floor, s0 + distance + g.margin)
+            if g.blind and self._last is not None:
+                return self._floored(self._last, time_index, phase, state, nominal), self._last_p
         if time_index in g.decisions and self._last is not None:
             d = np.asarray(inner.direction(phase, state, nominal), dtype=np.float64)
             f = np.asarray(self.force(state), dtype=np.float64)
@@ -217,18 +229,34 @@ class FlatProbe:
                 self._pending = (time_index, d, float(f @ d), float(self._last @ d))
                 return self._last - g.depth * d, self._last_p
         offset, p = inner.correct(time_index, phase, state, nominal)
-        low = self.floor(time_index)
-        if low != -math.inf:
-            # The decision's offset is reached a segment of the path later (paper mode).
-            low = min(low, offset_limit(inner, float(phase) + 1.0 / 24.0))
-            dt = inner.tick_direction
-            d = np.asarray(dt) if dt is not None else inner.direction(phase, state, nominal)
-            s = float(offset @ d)
-            if s < low and math.isfinite(s):
-                offset = offset + (low - s) * d
-            inner.clamp_state(low, math.inf)
+        offset = self._floored(offset, time_index, phase, state, nominal, inner.tick_direction)
         self._last, self._last_p = offset, p
         return offset, p
+
+    def _floored(
+        self,
+        offset: np.ndarray,
+        time_index: int,
+        phase: float,
+        state: RobotState,
+        nominal: np.ndarray,
+        direction: Any = None,
+    ) -> np.ndarray:
+        """``offset`` raised to this decision's floor along the law's direction."""
+        inner = self.inner
+        low = self.floor(time_index)
+        if low == -math.inf:
+            return offset
+        # The decision's offset is reached a segment of the path later (paper mode).
+        low = min(low, offset_limit(inner, float(phase) + 1.0 / 24.0))
+        d = np.asarray(direction) if direction is not None else inner.direction(
+            phase, state, nominal
+        )
+        s = float(offset @ d)
+        if s < low and math.isfinite(s):
+            offset = offset + (low - s) * d
+        inner.clamp_state(low, math.inf)
+        return offset
 
     def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
         """The wrapped law's entry offset."""
