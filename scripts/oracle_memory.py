@@ -83,6 +83,8 @@ def run(
     config: Path, run_dir: Path, alphas: list[float], fruits: int | None, check: bool
 ) -> dict[str, Any]:
     """Every ``alpha`` on the run's segments; the check first (module docstring)."""
+    from _yardstick import read_run
+
     from edgecut.campaign import TrialSpec
     from edgecut.clustered import clustered_paired
     from edgecut.config import load_scenario, with_segments_per_fruit
@@ -92,21 +94,11 @@ def run(
     from edgecut.protocol.paper import stage_seed
     from edgecut.seeding import trial_session
     from edgecut.sim import CuttingEnv
-    from edgecut.store.trials import TrialStore
     from edgecut.trial import run_trial
 
-    table = json.loads((run_dir / "ablation.json").read_text())
-    k = int(table["segments_per_fruit"])
-    if k < 2:
-        raise SystemExit(f"{run_dir}: a run of one segment a fruit; expected a fruit session")
-    n = int(table["trials"]) if fruits is None else int(fruits)
-    if n > int(table["trials"]):
-        raise SystemExit(f"--fruits {n}: the run has {table['trials']} fruits")
+    table, k, n, stored = read_run(run_dir, fruits)
     sc = with_segments_per_fruit(load_scenario(config), k)
-    stored = {
-        (r.fruit_index, r.segment_index): r.outcome
-        for r in TrialStore(run_dir / "store" / "robust").records()
-    }
+
     classifier = json.loads((run_dir / "protocol" / "classifier.json").read_text())
     dmp_dict = TrialSpec.from_scenario(sc).dmp_dict
     env = CuttingEnv(sc)

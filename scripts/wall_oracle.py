@@ -79,9 +79,7 @@ def edge_depth_at(env: Any, pose: np.ndarray, shift: np.ndarray, fruit: Any = No
     return float(np.where(medium == AIR, -np.inf, depth).max())
 
 
-def wall_offset(
-    env: Any, pose: np.ndarray, margin: float, gain: float, fruit: Any = None
-) -> float:
+def wall_offset(env: Any, pose: np.ndarray, margin: float, gain: float, fruit: Any = None) -> float:
     """The offset (m) along ``pose``'s side normal at which the edge is ``margin`` off the peel.
 
     The side normal (the tool's y axis) points toward the fruit's centre here, so the depth
@@ -258,22 +256,13 @@ def run(
     look: int,
 ) -> dict[str, Any]:
     """Every source and margin on the run's segments; the check first (module docstring)."""
+    from _yardstick import read_run
     from joblib import Parallel, delayed
 
     from edgecut.clustered import clustered_paired
-    from edgecut.store.trials import TrialStore
 
-    table = json.loads((run_dir / "ablation.json").read_text())
-    k = int(table["segments_per_fruit"])
-    if k < 2:
-        raise SystemExit(f"{run_dir}: a run of one segment a fruit; expected a fruit session")
-    n = int(table["trials"]) if fruits is None else int(fruits)
-    if n > int(table["trials"]):
-        raise SystemExit(f"--fruits {n}: the run has {table['trials']} fruits")
-    stored = {
-        (r.fruit_index, r.segment_index): r.outcome
-        for r in TrialStore(run_dir / "store" / "robust").records()
-    }
+    table, k, n, stored = read_run(run_dir, fruits)
+
     base_outcomes = [stored[(i // k, i % k)] for i in range(n * k)]
     base = np.array([o == "success" for o in base_outcomes], dtype=float)
     clusters = np.arange(n * k) // k

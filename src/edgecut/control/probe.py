@@ -24,7 +24,8 @@ true distance; the estimate's error 0.60 mm sd, 0.31 mm median absolute). :math:
 arm's servo stiffness along :math:`d` over one decision, a property of the arm and its
 controller, not of the fruit: a real arm's is measured by pushing the flat on a rigid block.
 
-The wall found is used as a **floor**: over the ``hold`` decisions after the touch, the law's offset along :math:`d` is kept at least the wall's plus ``margin`` (the law's
+The wall found is used as a **floor**: over the ``hold`` decisions after the touch, the
+law's offset along :math:`d` is kept at least the wall's plus ``margin`` (the law's
 integrator too, :meth:`~edgecut.control.UncertaintyFeedback.clamp_state`), never above what
 the law itself may take there (:func:`offset_limit`: its gain, and its end-of-path cap).
 With ``remember`` the walls of a fruit's earlier segments floor the later segments before
