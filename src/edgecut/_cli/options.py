@@ -31,7 +31,7 @@ CONFIG = typer.Option(None, "--config", "-c", help="Scenario TOML (default: conf
 CONTROLLER_NAMES = (
     "paper, paper-continuous, paper-filtered, servo, servo-half, servo-raw, servo-recover, "
     "servo-side-normal, paper-contact, paper-contact-recover, paper-radial, paper-contact-radial, "
-    "paper-contact-radial-recover, robust, memory, roboninja, paper-continuous-contact, "
+    "paper-contact-radial-recover, robust, memory, probe, roboninja, paper-continuous-contact, "
     "servo-contact, "
     "robust-no-contact, robust-paper-axes, robust-no-integral, robust-no-entry, robust-uncapped, "
     "ars"
