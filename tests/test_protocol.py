@@ -51,6 +51,7 @@ def test_reproduce_writes_results_tables_figures_and_report(quick_run: Path) -> 
     assert c["tp"] + c["fn"] + c["fp"] + c["tn"] == QUICK_SIZES.n_test * 24
     for key in ("config", "seed", "edgecut_version", "wall_s"):
         assert key in results
+    assert results["blas"] and all(b["library"] for b in results["blas"])
     assert (quick_run / "tables.md").read_text().count("|") > 20
     html = (quick_run / "report.html").read_text()
     assert "Table I" in html and "Table II" in html

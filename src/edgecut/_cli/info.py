@@ -6,6 +6,7 @@ from importlib.metadata import PackageNotFoundError, version
 
 import typer
 
+from edgecut._numerics import blas_info
 from edgecut._version import __version__
 
 __all__ = ["info_command"]
@@ -25,6 +26,12 @@ def info_command() -> None:
     typer.echo(f"mujoco {mujoco.__version__}")
     typer.echo(f"numpy {numpy.__version__}")
     typer.echo(f"scikit-learn {sklearn.__version__}")
+    for blas in blas_info():
+        kernel = blas["kernel"] or "not reported"
+        typer.echo(
+            f"BLAS {blas['library']} {blas['version']}, kernel {kernel}, {blas['threads']} "
+            "threads (OPENBLAS_CORETYPE chooses the kernel: docs/simulator.md)"
+        )
     try:
         typer.echo(f"rerun-sdk {version('rerun-sdk')} (the live view, --view)")
     except PackageNotFoundError:

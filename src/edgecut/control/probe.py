@@ -250,8 +250,10 @@ class FlatProbe:
             return offset
         # The decision's offset is reached a segment of the path later (paper mode).
         low = min(low, offset_limit(inner, float(phase) + 1.0 / 24.0))
-        d = np.asarray(direction) if direction is not None else inner.direction(
-            phase, state, nominal
+        d = (
+            np.asarray(direction)
+            if direction is not None
+            else inner.direction(phase, state, nominal)
         )
         s = float(offset @ d)
         if s < low and math.isfinite(s):

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from edgecut._numerics import blas_info
 from edgecut.campaign import TrialSpec, run_campaign
 from edgecut.config import Scenario
 from edgecut.control import (
@@ -63,7 +64,9 @@ class AblationResult:
 
     Attributes:
         table: The content of ``ablation.json``: ``scenario``, ``seed``, ``trials``,
-            ``classifier_test_misclassification`` (Table I's test figure) and ``rows``, one
+            ``classifier_test_misclassification`` (Table I's test figure), ``blas`` (the
+            BLAS kernel the classifier was fitted with, :func:`edgecut._numerics.blas_info`)
+            and ``rows``, one
             per controller (``open_loop`` first): :func:`~edgecut.protocol.outcome_summary`
             with ``vs_open_loop`` and ``vs_paper`` (McNemar's exact test, or ``None``).
         markdown: The content of ``ablation.md`` (:func:`ablation_markdown`).
@@ -388,5 +391,6 @@ def _table(
         "trials": trials,
         **session,
         "classifier_test_misclassification": results["classifier"]["test"]["misclassification"],
+        "blas": blas_info(),
         "rows": rows,
     }

@@ -33,6 +33,7 @@ from typing import Any
 
 import numpy as np
 
+from edgecut._numerics import blas_info
 from edgecut._version import __version__
 from edgecut._workers import start_local_workers
 from edgecut.campaign import TrialSpec, run_campaign
@@ -403,6 +404,7 @@ def _results(
     dataset_summary = outcome_summary(records["dataset"])
     results: dict[str, Any] = {
         "edgecut_version": __version__,
+        "blas": blas_info(),
         "seed": seed,
         "scenario": scenario.name,
         "config": scenario.to_dict(),
