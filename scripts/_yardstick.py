@@ -1,4 +1,4 @@
-"""What the memory yardsticks (``oracle_memory.py``, ``setpoint_memory.py``) share."""
+"""What the yardsticks (``oracle_memory.py``, ``setpoint_memory.py``, ``wall_oracle.py``) share."""
 
 from __future__ import annotations
 
@@ -48,3 +48,37 @@ def read_run(
         for r in TrialStore(run / "store" / "robust").records()
     }
     return table, k, n, stored
+
+
+def against_robust(outcomes: list[str], base: Any, clusters: Any, k: int) -> dict[str, Any]:
+    """A yardstick's outcomes against ``robust``'s stored successes on the same segments.
+
+    ``outcomes`` and ``base`` (1.0 for a ``robust`` success) run segment by segment, fruit
+    after fruit, ``k`` a fruit, and ``clusters`` names each one's fruit. The row: the
+    outcome counts, the successes over all segments and over segments 2..k, and the
+    clustered test over fruits (:func:`edgecut.clustered.clustered_paired`).
+    """
+    from collections import Counter
+
+    import numpy as np
+
+    from edgecut.clustered import clustered_paired
+
+    ok = np.array([o == "success" for o in outcomes], dtype=float)
+    later = np.asarray(clusters) * k != np.arange(len(outcomes))
+    return {
+        "outcomes": dict(Counter(outcomes)),
+        "success": int(ok.sum()),
+        "later_success": int(ok[later].sum()),
+        "robust_later_success": int(np.asarray(base)[later].sum()),
+        "versus_robust": clustered_paired(np.asarray(base, dtype=float), ok, clusters),
+    }
+
+
+def versus_text(vs: dict[str, Any]) -> str:
+    """The clustered test's line: discordant pairs, p and the difference with its interval."""
+    lo, hi = vs["difference_ci"]
+    return (
+        f"against robust b / c {vs['b']} / {vs['c']}, clustered p = {vs['p']:.2g}, "
+        f"{100 * vs['difference']:+.1f} ({100 * lo:+.1f} to {100 * hi:+.1f}) pts"
+    )

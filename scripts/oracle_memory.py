@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import json
-from collections import Counter
 from pathlib import Path
 from typing import Any
 
@@ -83,10 +82,9 @@ def run(
     config: Path, run_dir: Path, alphas: list[float], fruits: int | None, check: bool
 ) -> dict[str, Any]:
     """Every ``alpha`` on the run's segments; the check first (module docstring)."""
-    from _yardstick import read_run
+    from _yardstick import against_robust, read_run, versus_text
 
     from edgecut.campaign import TrialSpec
-    from edgecut.clustered import clustered_paired
     from edgecut.config import load_scenario, with_segments_per_fruit
     from edgecut.control import controller_spec
     from edgecut.dmp import CartesianDMP
@@ -124,20 +122,11 @@ def run(
                     f"the yardstick's check failed: with alpha 0, segment {i} gave "
                     f"{rec.outcome!r}, the run stored {stored[(i // k, i % k)]!r}"
                 )
-        ok = np.array([o == "success" for o in outcomes], dtype=float)
-        row = {
-            "outcomes": dict(Counter(outcomes)),
-            "success": int(ok.sum()),
-            "later_success": int(ok[clusters * k != np.arange(n * k)].sum()),
-            "versus_robust": clustered_paired(base, ok, clusters),
-        }
+        row = against_robust(outcomes, base, clusters, k)
         out["rows"][f"{alpha:g}"] = row
-        vs = row["versus_robust"]
         print(
-            f"alpha {alpha:g}: {row['success']} / {n * k} ({dict(Counter(outcomes))}); "
-            f"segments 2-{k} {row['later_success']}; against robust b / c {vs['b']} / {vs['c']}, "
-            f"clustered p = {vs['p']:.2g}, {100 * vs['difference']:+.1f} "
-            f"({100 * vs['difference_ci'][0]:+.1f} to {100 * vs['difference_ci'][1]:+.1f}) pts",
+            f"alpha {alpha:g}: {row['success']} / {n * k} ({row['outcomes']}); "
+            f"segments 2-{k} {row['later_success']}; {versus_text(row['versus_robust'])}",
             flush=True,
         )
     if check:

@@ -256,10 +256,8 @@ def run(
     look: int,
 ) -> dict[str, Any]:
     """Every source and margin on the run's segments; the check first (module docstring)."""
-    from _yardstick import read_run
+    from _yardstick import against_robust, read_run, versus_text
     from joblib import Parallel, delayed
-
-    from edgecut.clustered import clustered_paired
 
     table, k, n, stored = read_run(run_dir, fruits)
 
@@ -292,26 +290,16 @@ def run(
     print(f"robust: {int(base.sum())} / {n * k} ({dict(Counter(base_outcomes))})", flush=True)
     for source in sources:
         for margin in margins:
-            outcomes = outcomes_of(source, margin)
-            ok = np.array([o == "success" for o in outcomes], dtype=float)
             row = {
                 "source": source,
                 "margin": margin,
-                "outcomes": dict(Counter(outcomes)),
-                "success": int(ok.sum()),
-                "later_success": int(ok[clusters * k != np.arange(n * k)].sum()),
-                "robust_later_success": int(base[clusters * k != np.arange(n * k)].sum()),
-                "versus_robust": clustered_paired(base, ok, clusters),
+                **against_robust(outcomes_of(source, margin), base, clusters, k),
             }
             out["rows"][f"{source}@{margin:g}"] = row
-            vs = row["versus_robust"]
             print(
                 f"{source}, margin {margin * 1e3:g} mm: {row['success']} / {n * k} "
                 f"({row['outcomes']}); segments 2-{k} {row['later_success']} "
-                f"(robust {row['robust_later_success']}); against robust b / c "
-                f"{vs['b']} / {vs['c']}, clustered p = {vs['p']:.2g}, "
-                f"{100 * vs['difference']:+.1f} ({100 * vs['difference_ci'][0]:+.1f} to "
-                f"{100 * vs['difference_ci'][1]:+.1f}) pts",
+                f"(robust {row['robust_later_success']}); {versus_text(row['versus_robust'])}",
                 flush=True,
             )
     return out

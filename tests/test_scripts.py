@@ -530,6 +530,27 @@ def test_the_yardsticks_shared_checks_name_the_option(
     require_run(tmp_path)
 
 
+def test_the_yardsticks_row_counts_later_segments_and_pairs_by_fruit(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    monkeypatch.syspath_prepend(str(SCRIPTS))
+    from _yardstick import against_robust, versus_text
+
+    # Two fruits of three segments: the yardstick wins fruit 0's second segment and loses
+    # fruit 1's first; robust succeeds on the first segments of both only.
+    outcomes = ["success", "success", "stuck_in_peel", "torn", "stuck_in_peel", "success"]
+    base = np.array([1.0, 0.0, 0.0, 1.0, 0.0, 0.0])
+    clusters = np.array([0, 0, 0, 1, 1, 1])
+    row = against_robust(outcomes, base, clusters, 3)
+    assert row["outcomes"] == {"success": 3, "stuck_in_peel": 2, "torn": 1}
+    assert row["success"] == 3 and row["later_success"] == 2
+    assert row["robust_later_success"] == 0
+    vs = row["versus_robust"]
+    assert (vs["b"], vs["c"]) == (2, 1)  # the yardstick alone / robust alone
+    assert vs["clusters"] == 2
+    assert versus_text(vs).startswith("against robust b / c 2 / 1, clustered p = ")
+
+
 def test_the_wall_yardstick_finds_the_offset_that_keeps_the_edge_off_the_peel(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
