@@ -124,7 +124,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--config", type=Path, required=True, help="The run's scenario file.")
     ap.add_argument("--run", type=Path, required=True, help="The ablation run's folder.")
     ap.add_argument("--fruits", type=int, default=None, help="Only the first N fruits.")
-    ap.add_argument("--decisions", default="4,8,12,16,20", help="Comma-separated, 0..22.")
+    ap.add_argument("--decisions", default="4,8,12,16,20", help="Comma-separated, 1..22.")
     ap.add_argument("--depth", type=float, default=0.004, help="The push (m).")
     ap.add_argument("--json", type=Path, default=None)
     args = ap.parse_args(argv)

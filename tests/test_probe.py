@@ -141,8 +141,8 @@ def test_a_fruits_walls_floor_its_next_segment_before_the_touch_and_resume() -> 
 
 def test_probe_gains_refuse_bad_values_and_the_probe_is_registered() -> None:
     for kwargs in (
-        {"decisions": ()}, {"decisions": (23,)}, {"decisions": (True,)}, {"depth": 0.0},
-        {"stiffness": -1.0}, {"margin": -0.001}, {"remember": 1}, {"hold": -1},
+        {"decisions": ()}, {"decisions": (0,)}, {"decisions": (23,)}, {"decisions": (True,)},
+        {"depth": 0.0}, {"stiffness": -1.0}, {"margin": -0.001}, {"remember": 1}, {"hold": -1},
         {"blind": "yes"},
     ):  # fmt: skip
         with pytest.raises(InvalidValueError):

@@ -245,9 +245,18 @@ def test_the_resimulate_script_runs_a_predictive_in_fruit_sessions(
     assert "dataset.success" in text and "observed 0.495" in text
     assert "closed_loop.success" in text and "at or past it:" in text
     table = json.loads((tmp_path / "k4.json").read_text())
-    assert table["closed_loop.success"]["tail"]["draws"] == 2
-    for path in sorted((tmp_path / "k4").glob("p*.json")):  # the draws cut 4 to a fruit
-        assert json.loads(path.read_text())["meta"]["config"] == sessions
+    draws = [json.loads(p.read_text()) for p in sorted((tmp_path / "k4").glob("p*.json"))]
+    assert len(draws) == 2
+    for draw in draws:  # the draws cut 4 to a fruit
+        assert draw["meta"]["config"] == sessions
+    # The tail counts the draws that have a closed loop: a quick calibration's draw whose
+    # dataset is all one outcome has no classifier, so none (which draws do depends on the
+    # machine's BLAS through the calibration: docs/simulator.md).
+    with_closed_loop = [
+        d for d in draws if d["result"]["statistics"]["closed_loop.success"] is not None
+    ]
+    assert table["closed_loop.success"]["tail"]["draws"] == len(with_closed_loop)
+    assert table["dataset.success"]["tail"]["draws"] == 2
     # Without --config: the draws again in their own scenario, the same statistics.
     run_script(
         "resimulate_predictive.py", str(quick_calibration), "--out", str(tmp_path / "again"),

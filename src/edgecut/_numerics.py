@@ -9,7 +9,8 @@ threshold can flip. Measured on the 2-core AMD EPYC VM at 2026-12-24 (docs/simul
 "Reproducing a number on another machine"): ``edgecut reproduce`` on ``configs/paper.toml``
 gives the paper's controller 23 / 50 with the kernel OpenBLAS picks there (Haswell) and
 25 / 50 with ``OPENBLAS_CORETYPE=SkylakeX``; the simulator's own trials (the nominal DMP,
-the open loop) do not move.
+the open loop) did not move there, and moved on one segment of 6800 across the K = 4
+table's 17 worlds between two machines.
 
 :func:`blas_info` reads the kernel through ``threadpoolctl`` (a dependency of
 scikit-learn's and edgecut's); ``results.json``, ``ablation.json`` and ``edgecut info``
@@ -28,7 +29,8 @@ def blas_info() -> list[dict[str, Any]]:
     """The BLAS libraries loaded in this process, one entry each (JSON-safe).
 
     Returns:
-        A list of ``{"library", "version", "kernel", "threads"}``: the implementation
+        A list of ``{"library", "version", "kernel", "threads"}``, sorted (the order the
+        libraries loaded in varies from process to process): the implementation
         (``"openblas"``, ``"mkl"``, ...), its version, the kernel it chose for this CPU
         (OpenBLAS's ``architecture``; ``None`` where the library does not say) and its
         thread count. Empty if no BLAS is loaded.
@@ -54,4 +56,4 @@ def blas_info() -> list[dict[str, Any]]:
                 "threads": int(pool.get("num_threads", 0)),
             }
         )
-    return entries
+    return sorted(entries, key=lambda e: (e["library"], e["version"] or "", e["kernel"] or ""))

@@ -59,7 +59,8 @@ class ProbeGains:
     """The probe's settings (SI units). See the module docstring.
 
     Attributes:
-        decisions: The decisions (0..23, the classifier's time index) at which to touch.
+        decisions: The decisions (1..22 of the classifier's time index 0..23) at which to
+            touch: a touch moves the previous decision's offset and is read at the next.
         depth: ``δ``: how far (m) the flat is pushed toward the peel.
         stiffness: ``k``: the force's rise (N/m) per metre the servo is wound up against
             the wall over one decision.
@@ -90,10 +91,11 @@ class ProbeGains:
     def __post_init__(self) -> None:
         decisions = tuple(self.decisions)
         if not decisions or any(
-            isinstance(j, bool) or not isinstance(j, int) or not 0 <= j < 23 for j in decisions
+            isinstance(j, bool) or not isinstance(j, int) or not 1 <= j < 23 for j in decisions
         ):
             raise InvalidValueError(
-                f"decisions must be ints in 0..22 (a touch is read at the next one); "
+                f"decisions must be ints in 1..22 (a touch moves the previous decision's "
+                f"offset and is read at the next one); "
                 f"got {self.decisions!r}"
             )
         object.__setattr__(self, "decisions", tuple(sorted(set(decisions))))
