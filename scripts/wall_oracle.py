@@ -311,7 +311,7 @@ def main(argv: list[str] | None = None) -> None:
     ap.add_argument("--config", type=Path, required=True, help="The run's scenario file.")
     ap.add_argument("--run", type=Path, required=True, help="The ablation run's folder.")
     ap.add_argument("--margin", default="0.001,0.002", help="Comma-separated margins (m).")
-    ap.add_argument("--source", default="this,earlier", help="this, earlier, nominal.")
+    ap.add_argument("--source", default="this,earlier", help="this, earlier, nominal, anchored.")
     ap.add_argument("--look", type=int, default=42, help="Ticks a decision must hold for.")
     ap.add_argument("--fruits", type=int, default=None, help="Only the first N fruits.")
     ap.add_argument("--workers", type=int, default=1)

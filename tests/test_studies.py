@@ -66,8 +66,10 @@ def test_ablation_writes_one_row_per_controller_on_the_same_fruits(ablation_run:
         "seed",
         "trials",
         "classifier_test_misclassification",
+        "blas",
         "rows",
     ]
+    assert table["blas"] and all(b["library"] and "kernel" in b for b in table["blas"])
     assert (table["scenario"], table["seed"], table["trials"]) == (scenario.name, scenario.seed, 2)
     assert list(table["rows"]) == ["open_loop", "paper", "robust", "servo+residual"]
     results = json.loads((ablation_run / "protocol" / "results.json").read_text())
