@@ -44,6 +44,7 @@ from edgecut._validation import check_in_range, check_positive
 from edgecut.control.boundary_belief import BoundaryBelief, basis, fit_profile
 from edgecut.control.feedback import UncertaintyFeedback
 from edgecut.control.touch_map import TouchMap
+from edgecut.control.wrapped import WrappedFeedback
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot.base import RobotState
 
@@ -158,7 +159,7 @@ def _profile(coefs: tuple[float, ...], phase: float) -> float:
     return total
 
 
-class FruitMemory:
+class FruitMemory(WrappedFeedback):
     """``inner`` (a :class:`UncertaintyFeedback`) with a memory of the fruit's segments.
 
     Implements :class:`edgecut.trial.Correction`, its entry, abort and events
@@ -176,11 +177,7 @@ class FruitMemory:
     def __init__(
         self, inner: UncertaintyFeedback, gains: MemoryGains | None = None, name: str = "memory"
     ) -> None:
-        if not isinstance(inner, UncertaintyFeedback):
-            raise InvalidValueError(
-                f"inner must be an UncertaintyFeedback; got {type(inner).__name__}"
-            )
-        self.inner = inner
+        super().__init__(inner)
         self.gains = MemoryGains() if gains is None else gains
         self.name = name
         g = self.gains
@@ -284,16 +281,6 @@ class FruitMemory:
         clamped = min(max(s, low), high)
         self.inner.clamp_state(low, high)
         return base + (clamped - s) * d
-
-    @property
-    def abort_reason(self) -> str | None:
-        """The wrapped law's."""
-        return self.inner.abort_reason
-
-    @property
-    def events(self) -> list[dict[str, Any]]:
-        """The wrapped law's events."""
-        return self.inner.events
 
     # ------------------------------------------------------------- between segments
     def begin_fruit(self) -> None:

@@ -48,6 +48,7 @@ import numpy as np
 
 from edgecut._validation import check_positive
 from edgecut.control.feedback import UncertaintyFeedback
+from edgecut.control.wrapped import WrappedFeedback
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot.base import RobotState
 
@@ -143,7 +144,7 @@ def wall_distance(force_rise: float, gains: ProbeGains) -> float:
     return min(max(d, -gains.depth), 0.0)
 
 
-class FlatProbe:
+class FlatProbe(WrappedFeedback):
     """``inner`` (``robust``) with deliberate touches of the flat and the floor they give.
 
     Implements :class:`edgecut.trial.Correction`, its entry, abort and events capabilities
@@ -166,11 +167,8 @@ class FlatProbe:
         gains: ProbeGains | None = None,
         name: str = "probe",
     ) -> None:
-        if not isinstance(inner, UncertaintyFeedback):
-            raise InvalidValueError(
-                f"inner must be an UncertaintyFeedback; got {type(inner).__name__}"
-            )
-        self.inner, self.force, self.name = inner, force, name
+        super().__init__(inner)
+        self.force, self.name = force, name
         self.gains = ProbeGains() if gains is None else gains
         self.earlier: dict[int, list[float]] = {}  # decision -> the fruit's earlier walls
         self.walls: dict[int, float] = {}  # decision -> this segment's wall (offset, m)
@@ -243,7 +241,7 @@ class FlatProbe:
         phase: float,
         state: RobotState,
         nominal: np.ndarray,
-        direction: Any = None,
+        direction: tuple[float, float, float] | np.ndarray | None = None,
     ) -> np.ndarray:
         """``offset`` raised to this decision's floor along the law's direction."""
         inner = self.inner
@@ -266,16 +264,6 @@ class FlatProbe:
     def entry_offset(self, state: RobotState, start: np.ndarray) -> np.ndarray | None:
         """The wrapped law's entry offset."""
         return self.inner.entry_offset(state, start)
-
-    @property
-    def abort_reason(self) -> str | None:
-        """The wrapped law's."""
-        return self.inner.abort_reason
-
-    @property
-    def events(self) -> list[dict[str, Any]]:
-        """The wrapped law's events, with each touch's reading (``what = "probe"``)."""
-        return self.inner.events
 
     # ------------------------------------------------------------- between segments
     def begin_fruit(self) -> None:

@@ -8,13 +8,14 @@ import numpy as np
 
 from edgecut._validation import check_in_range, check_positive
 from edgecut.control.feedback import UncertaintyFeedback
+from edgecut.control.wrapped import WrappedFeedback
 from edgecut.exceptions import InvalidValueError
 from edgecut.robot.base import RobotState
 
 __all__ = ["PathRecovery"]
 
 
-class PathRecovery:
+class PathRecovery(WrappedFeedback):
     """Back the path off when the belief says the blade is caught, then re-enter further in.
 
     The paper's remark on its failures: "the DMP can be reversed and re-applied with
@@ -54,11 +55,7 @@ class PathRecovery:
         bias: float = 0.003,
         max_tries: int = 2,
     ) -> None:
-        if not isinstance(inner, UncertaintyFeedback):
-            raise InvalidValueError(
-                f"inner must be an UncertaintyFeedback; got {type(inner).__name__}"
-            )
-        self.inner = inner
+        super().__init__(inner)
         self.trigger = check_in_range(trigger, "trigger", 1e-6, 1.0 - 1e-6)
         self.trigger_time = check_positive(trigger_time, "trigger_time", allow_zero=True)
         self.back_time = check_positive(back_time, "back_time")
@@ -68,16 +65,6 @@ class PathRecovery:
         self.max_tries = max_tries
         self.name = inner.name
         self.reset()
-
-    @property
-    def events(self) -> list[dict[str, Any]]:
-        """The inner controller's events and the retreats."""
-        return self.inner.events
-
-    @property
-    def abort_reason(self) -> str | None:
-        """The inner controller's abort request."""
-        return self.inner.abort_reason
 
     def reset(self) -> None:
         """Start a new trial: forward, no retreats, no bias."""
