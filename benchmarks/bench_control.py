@@ -16,7 +16,7 @@ the tool estimated from the efforts through the arm's Jacobian at every tick), a
 of ``paper-contact-radial`` (the contact-aware belief and the correction along the edge's
 direction to the fruit's centre), and the tick of ``robust``, the improved controller (the
 same belief and direction, the asymmetric PI law with its entry and end-of-path limits), as
-``make_controller`` builds it.
+``make_controller`` builds it, and the ticks of ``memory`` and ``probe`` around it.
 
 Prints medians, p95 and p99 [µs] and the ratio. Goal: the full tick under 50 µs median and
 200 µs p99 (a fifth of a 1 kHz period).
@@ -42,6 +42,7 @@ from edgecut.control import (
     jacobian_force_estimate,
 )
 from edgecut.control.memory import FruitMemory
+from edgecut.control.probe import FlatProbe
 from edgecut.medium import LogOddsFilter, MediumClassifier
 from edgecut.robot import RobotState, pr2_right_arm
 
@@ -123,6 +124,11 @@ def main() -> None:
     # And on a fruit's first segment: no corridor yet, the offset along the normal still
     # measured at every tick past ``from_phase`` (what the belief learns from).
     first = FruitMemory(robust_law(), controller_spec("memory").memory)
+    # The deliberate probe around a third robust: its touch at decision 10, read at 11, and
+    # the fruit's earlier wall there remembered (one segment of the same ticks run first).
+    probe = FlatProbe(
+        robust_law(), jacobian_force_estimate(pr2_right_arm()), controller_spec("probe").probe
+    )
 
     total = args.ticks + args.warmup
     radius = 0.03
@@ -160,7 +166,7 @@ def main() -> None:
     def robust_tick(i: int, q: np.ndarray) -> np.ndarray:
         return tick_with(robust, i, q)
 
-    def memory_tick_with(m: FruitMemory, i: int, q: np.ndarray) -> np.ndarray:
+    def memory_tick_with(m: FruitMemory | FlatProbe, i: int, q: np.ndarray) -> np.ndarray:
         row = nominal[i]
         offset, _ = m.correct(i * 24 // total, i / total, states[i], row)
         commanded = row.copy()
@@ -173,6 +179,9 @@ def main() -> None:
     def first_tick(i: int, q: np.ndarray) -> np.ndarray:
         return memory_tick_with(first, i, q)
 
+    def probe_tick(i: int, q: np.ndarray) -> np.ndarray:
+        return memory_tick_with(probe, i, q)
+
     memory.begin_fruit()
     memory.reset()
     for i in range(total):
@@ -180,6 +189,12 @@ def main() -> None:
     memory.end_segment("success")
     assert memory.corridor(0.5)[0] > -np.inf  # the corridor is on for the timed ticks
     first.begin_fruit()
+    probe.begin_fruit()
+    probe.reset()
+    for i in range(total):
+        probe.correct(i * 24 // total, i / total, states[i], nominal[i])
+    probe.end_segment("success")
+    print(f"probe: the fruit's earlier walls by decision {probe.memory_state()['walls']}")
 
     mink_step = mink_ik_step(arm, q0, dt)
 
@@ -199,6 +214,7 @@ def main() -> None:
         ("edgecut robust tick (+PI law)", robust_tick),
         ("edgecut memory tick (robust + corridor)", memory_tick),
         ("edgecut memory tick (first segment)", first_tick),
+        ("edgecut probe tick (robust + touch, floor)", probe_tick),
         ("edgecut proba_one alone", belief_only),
         ("mink IK step alone", mink_tick),
     ):
@@ -209,6 +225,7 @@ def main() -> None:
         robust.reset()
         memory.reset()
         first.reset()
+        probe.reset()
         q = q0.copy()
         times = np.empty(args.ticks)
         for i in range(total):
@@ -235,6 +252,8 @@ def main() -> None:
         f"ratio memory tick (first segment) / robust tick: median "
         f"{np.median(one) / np.median(rob):.2f}x"
     )
+    pro = results["edgecut probe tick (robust + touch, floor)"]
+    print(f"ratio probe tick / robust tick: median {np.median(pro) / np.median(rob):.2f}x")
     for name in (
         "edgecut full tick (belief+law+IK)",
         "edgecut servo tick (+filter, integral)",
@@ -243,6 +262,7 @@ def main() -> None:
         "edgecut robust tick (+PI law)",
         "edgecut memory tick (robust + corridor)",
         "edgecut memory tick (first segment)",
+        "edgecut probe tick (robust + touch, floor)",
     ):
         t = results[name]
         ok = np.median(t) < 50e-6 and np.percentile(t, 99) < 200e-6
